@@ -1,0 +1,218 @@
+"""The M4 aerial-mode model: one source of truth for URDF, ROM, allocator and tests.
+
+Frames: world NED (x north, y east, z down); body FRD (x forward, y right, z down).
+Rotor thrust acts along the rotor axis, which at the nominal posture is body *up* (-z_B).
+
+Leg layout, seen from above (body FRD, x up the page, y to the right)::
+
+              x (forward)
+              ^
+     leg 3 o--+--o leg 1        rotor i sits at the end of leg i; legs point fore/aft
+           |  |  |              from hips at the body's corners (+-hip_x, +-hip_y).
+           |  +--|---> y (right)
+           |     |              spin (PX4 quad-X numbering): rotors 1 and 2 turn
+     leg 2 o-----o leg 4        counter-clockwise seen from above, 3 and 4 clockwise.
+
+Joint-angle convention (the same for every leg, angles in rad, both in [0, pi/2]):
+
+* sagittal phi_i: rotation of the leg about the body y-axis at the hip. phi = 0 is the leg
+  horizontal, pointing forward (front legs) or backward (rear legs); increasing phi swings
+  the rotor *down* under the body. The rotor axis turns with the leg, so a front rotor's
+  thrust tilts forward and a rear rotor's backward: fore-aft thrust vectoring. Wheels of the
+  two legs on one side collide under the body when phi_front + phi_rear exceeds ~110 deg.
+
+      side view, front leg:   hip o------o rotor      phi = 0   (axis up)
+                                   \\
+                                    \\ phi            phi > 0  (rotor lower, axis tilted fwd)
+                                     o rotor
+
+* frontal psi_i: rotation of the rotor about the leg's own long axis ("pronation"). psi = 0
+  keeps the axis in the leg's vertical plane; increasing psi tilts the thrust *inward*, toward
+  the body's centre line (+y for left legs, -y for right legs): sideways thrust vectoring,
+  and, because front and rear rotors tilt at opposite ends of the body, yaw authority.
+
+So the nominal hover posture phi = psi = 0 has all rotor axes parallel to body up, and the
+leg-end positions are (±(HIP_X + LEG_LENGTH), ±HIP_Y, 0).
+
+The geometry functions are written with plain arithmetic on a `math`-like module so the same
+code builds numpy values (allocator, plant, tests) and CasADi expressions (the NMPC's ROM).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+G = 9.81  # thesis: 6 kg * 9.81 m/s^2 = 58.86 N
+
+N_ROTORS = 4
+# Front (+1) or rear (-1) leg, left (-1) or right (+1) side, in PX4 quad-X order.
+LEG_FORE = (+1, -1, +1, -1)
+LEG_SIDE = (+1, -1, -1, +1)
+# Reaction moment of rotor i on the body is SPIN_i * k * T_i * n_i. A counter-clockwise rotor
+# (1, 2) pushes the body clockwise seen from above, i.e. about +z_B = -n at rest: SPIN = -1.
+SPIN = (-1, -1, +1, +1)
+
+
+class ModelError(ValueError):
+    """A physically impossible model parameter; the message names the parameter."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Actuator and state envelope of one NMPC configuration."""
+
+    thrust_max_N: float
+    thrust_min_N: float = 0.0
+    joint_min_rad: float = 0.0
+    joint_max_rad: float = math.pi / 2
+    joint_acc_max_rad_s2: float = 50.0
+    tilt_max_rad: float = math.pi / 2  # roll and pitch bound
+    sagittal_pair_max_rad: float = math.radians(110.0)
+
+
+FAULT_TOLERANT = Limits(thrust_max_N=30.0)
+AGILE = Limits(thrust_max_N=50.0)
+
+
+@dataclass(frozen=True)
+class M4Model:
+    """Mass, geometry and aerodynamic constants of the M4 in aerial mode.
+
+    Thesis Table 4.1/4.2 for masses, k and gamma; geometry chosen to match the published M4's
+    proportions (Sihite et al., Nat. Commun. 2023: ~0.7 m long with legs out, 6 kg)."""
+
+    body_mass_kg: float = 4.4
+    leg_mass_kg: float = 0.4  # per leg; ROM lumps it at the leg end
+    # Plant split of the leg mass: thin link + wheel/rotor at its end.
+    leg_link_mass_kg: float = 0.1
+    body_size_m: tuple[float, float, float] = (0.30, 0.24, 0.10)  # box x, y, z
+    hip_x_m: float = 0.15
+    hip_y_m: float = 0.15
+    leg_length_m: float = 0.20
+    rotor_radius_m: float = 0.10
+    rotor_thickness_m: float = 0.04
+    k_moment: float = 0.055  # reaction moment per unit thrust, m
+    gamma_damping: float = 0.275  # N m s / rad
+    motor_time_constant_s: float = 0.02
+    limits: Limits = FAULT_TOLERANT
+    # Per-leg joint torque limits for the plant's motors.
+    joint_torque_max_Nm: float = 20.0
+    g: float = G
+
+    def __post_init__(self) -> None:
+        positive = {
+            "body_mass_kg": self.body_mass_kg,
+            "leg_mass_kg": self.leg_mass_kg,
+            "hip_x_m": self.hip_x_m,
+            "hip_y_m": self.hip_y_m,
+            "leg_length_m": self.leg_length_m,
+            "rotor_radius_m": self.rotor_radius_m,
+            "gamma_damping": self.gamma_damping,
+            "motor_time_constant_s": self.motor_time_constant_s,
+            "joint_torque_max_Nm": self.joint_torque_max_Nm,
+        }
+        for name, v in positive.items():
+            if not (math.isfinite(v) and v > 0):
+                raise ModelError(f"model parameter {name} must be positive and finite, got {v}")
+        for i, s in enumerate(self.body_size_m):
+            if not s > 0:
+                raise ModelError(f"model parameter body_size_m[{i}] must be positive, got {s}")
+        if not 0 <= self.leg_link_mass_kg < self.leg_mass_kg:
+            raise ModelError(
+                f"model parameter leg_link_mass_kg must be in [0, leg_mass_kg), got {self.leg_link_mass_kg}")
+        if self.k_moment < 0:
+            raise ModelError(f"model parameter k_moment must be >= 0, got {self.k_moment}")
+        lim = self.limits
+        if not lim.thrust_max_N > self.hover_thrust_N:
+            raise ModelError(
+                f"model parameter limits.thrust_max_N = {lim.thrust_max_N} N is below the hover "
+                f"thrust {self.hover_thrust_N:.3f} N per rotor")
+        if not lim.joint_min_rad < lim.joint_max_rad:
+            raise ModelError(
+                f"model parameter limits.joint_min_rad..joint_max_rad is reversed "
+                f"({lim.joint_min_rad} >= {lim.joint_max_rad})")
+        if not lim.joint_acc_max_rad_s2 > 0:
+            raise ModelError("model parameter limits.joint_acc_max_rad_s2 must be positive")
+
+    # ---- derived quantities -------------------------------------------------------------
+    @property
+    def mass_kg(self) -> float:
+        return self.body_mass_kg + N_ROTORS * self.leg_mass_kg
+
+    @property
+    def weight_N(self) -> float:
+        return self.mass_kg * self.g
+
+    @property
+    def hover_thrust_N(self) -> float:
+        return self.weight_N / N_ROTORS
+
+    @property
+    def rotor_mass_kg(self) -> float:
+        return self.leg_mass_kg - self.leg_link_mass_kg
+
+    @property
+    def body_inertia_kgm2(self) -> np.ndarray:
+        """Solid-box inertia of the body alone (diagonal, body frame)."""
+        a, b, c = self.body_size_m
+        m = self.body_mass_kg
+        return np.diag([m * (b * b + c * c) / 12, m * (a * a + c * c) / 12, m * (a * a + b * b) / 12])
+
+    def hip_position_B(self, i: int) -> np.ndarray:
+        return np.array([LEG_FORE[i] * self.hip_x_m, LEG_SIDE[i] * self.hip_y_m, 0.0])
+
+    def with_limits(self, limits: Limits) -> "M4Model":
+        return replace(self, limits=limits)
+
+
+def rotor_geometry(model: M4Model, i: int, phi, psi, m=math):
+    """Position r_B (leg end, m) and unit thrust axis n_B of rotor i in the body frame.
+
+    `m` supplies sin/cos: `math`/`numpy` for numbers, `casadi` for symbols. Returns two
+    3-tuples so the caller chooses how to stack them."""
+    fore, side = LEG_FORE[i], LEG_SIDE[i]
+    L = model.leg_length_m
+    sp, cp = m.sin(phi), m.cos(phi)
+    ss, cs = m.sin(psi), m.cos(psi)
+    # Leg direction after the sagittal swing: horizontal fore/aft at phi=0, down at pi/2.
+    r = (fore * (model.hip_x_m + L * cp), side * model.hip_y_m, L * sp)
+    # Rotor axis: up (-z) at rest; sagittal swing tilts it fore/aft by phi, frontal roll
+    # about the leg axis tilts it inward by psi.
+    # e_u: unit normal to the swung leg in its vertical plane, pointing up at rest.
+    e_u = (fore * sp, 0.0, -cp)  # perpendicular to e_l in the x-z plane, pointing up at rest
+    inward = -side
+    n = (cs * e_u[0], ss * inward, cs * e_u[2])
+    return r, n
+
+
+def rotor_geometry_np(model: M4Model, phi: np.ndarray, psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """All four rotors at once: (r_B[4,3], n_B[4,3]) for joint-angle arrays phi[4], psi[4]."""
+    r = np.empty((N_ROTORS, 3))
+    n = np.empty((N_ROTORS, 3))
+    for i in range(N_ROTORS):
+        ri, ni = rotor_geometry(model, i, float(phi[i]), float(psi[i]))
+        r[i] = ri
+        n[i] = ni
+    return r, n
+
+
+def effectiveness_matrix(model: M4Model, phi: np.ndarray, psi: np.ndarray) -> np.ndarray:
+    """B (6x4): body torque (rows 0-2, N m) and force (rows 3-5, N) per newton of rotor thrust.
+
+    Column i = [r_i x n_i + SPIN_i k n_i ; n_i]. Moments about the hip-plane origin; the
+    centre-of-mass shift with posture is the caller's concern (see `com_B`)."""
+    r, n = rotor_geometry_np(model, phi, psi)
+    spin = np.asarray(SPIN, dtype=float)[:, None]
+    torque = np.cross(r, n) + spin * model.k_moment * n
+    return np.vstack([torque.T, n.T])
+
+
+def com_B(model: M4Model, phi: np.ndarray) -> np.ndarray:
+    """Centre of mass in the body frame with the legs lumped at their ends (ROM view)."""
+    r, _ = rotor_geometry_np(model, phi, np.zeros(N_ROTORS))
+    return model.leg_mass_kg * r.sum(axis=0) / model.mass_kg
+
+
+NOMINAL = M4Model()
