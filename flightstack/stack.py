@@ -1,0 +1,50 @@
+"""The flight stack: every module on one bus and one scheduler, in data order.
+
+Runs identically against SITL or (one day) hardware: whoever owns the clock publishes the
+sensor topics on `bus` and calls `scheduler.run_until(now_us)`.
+"""
+from __future__ import annotations
+
+from flightstack.bus import Bus
+from flightstack.model.m4 import AGILE, FAULT_TOLERANT, NOMINAL, M4Model
+from flightstack.params import ParamStore
+from flightstack.scheduler import Scheduler
+
+ARTICULATIONS = ("sagittal", "full")
+CONFIGURATIONS = ("fault_tolerant", "agile")
+
+
+def model_for(params: ParamStore, base: M4Model = NOMINAL) -> M4Model:
+    """The model with the thrust envelope of the configured NMPC set (M4_CONFIG)."""
+    return base.with_limits(AGILE if params.get("M4_CONFIG") == 1 else FAULT_TOLERANT)
+
+
+def articulation_of(params: ParamStore) -> str:
+    return ARTICULATIONS[int(params.get("M4_ARTICULATION"))]
+
+
+class FlightStack:
+    """Builds the modules. `truth_state=True` leaves the estimator out: the SITL then
+    publishes VehicleState from ground truth (to measure what estimation costs)."""
+
+    def __init__(self, bus: Bus, params: ParamStore, model: M4Model | None = None,
+                 truth_state: bool = False, storage_dir: str | None = None, profile: bool = False):
+        # Imported here so a missing optional dependency names the module that needs it.
+        from flightstack.modules.commander.module import CommanderModule
+        from flightstack.modules.estimator.module import EstimatorModule
+        from flightstack.modules.mixer.module import FailureDetectorModule, MixerModule
+        from flightstack.modules.navigator.module import NavigatorModule
+        from flightstack.modules.nmpc.module import NmpcModule
+
+        self.bus = bus
+        self.params = params
+        self.model = model or model_for(params)
+        self.scheduler = Scheduler(profile=profile)
+        add = self.scheduler.add
+        if not truth_state:
+            self.estimator = add(EstimatorModule(bus, params, self.model))
+        self.failure_detector = add(FailureDetectorModule(bus, params, self.model))
+        self.commander = add(CommanderModule(bus, params, self.model))
+        self.navigator = add(NavigatorModule(bus, params, self.model, storage_dir=storage_dir))
+        self.nmpc = add(NmpcModule(bus, params, self.model, articulation=articulation_of(params)))
+        self.mixer = add(MixerModule(bus, params, self.model))
