@@ -1,0 +1,235 @@
+"""Scenario metrics from recorded ground truth, and pass/fail against the criteria.
+
+All errors are measured on ground truth (what the robot really did), whatever state the
+controllers flew on. Times in the output are scenario times (t = 0 at take-off complete).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from flightstack.lib.rotation import wrap_pi
+from sitl.scenarios.recorder import FlightRecorder
+from sitl.scenarios.schema import Scenario
+
+# GroundTruth row layout in FlightRecorder.truth
+P, V, EUL, W = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
+PHI, PSI, THR, EFF, CONTACT = slice(12, 16), slice(16, 20), slice(20, 24), slice(24, 28), 28
+
+G = 9.81
+
+
+@dataclass(frozen=True)
+class ResolvedFault:
+    t_s: float  # scenario time
+    rotor: int
+    lost_fraction: float
+
+
+def point_to_polyline(p: np.ndarray, poly: np.ndarray) -> float:
+    """Distance from p to a polyline (rows = vertices)."""
+    if len(poly) == 1:
+        return float(np.linalg.norm(p - poly[0]))
+    best = math.inf
+    for a, b in zip(poly[:-1], poly[1:]):
+        ab = b - a
+        L2 = float(ab @ ab)
+        s = 0.0 if L2 < 1e-12 else min(1.0, max(0.0, float((p - a) @ ab) / L2))
+        best = min(best, float(np.linalg.norm(p - (a + s * ab))))
+    return best
+
+
+def turn_floor_m(v_min: float, angle_deg: float, thrust_to_weight: float) -> float:
+    """Smallest peak cross-track error a vehicle can have rounding a corner at speed v_min."""
+    a_lat = G * math.sqrt(max(thrust_to_weight ** 2 - 1, 1e-9))
+    return v_min ** 2 / a_lat * (1 / math.cos(math.radians(angle_deg) / 2) - 1)
+
+
+def _stats(x) -> dict:
+    x = np.asarray(x, dtype=float)
+    if x.size == 0:
+        return {"median": None, "p99": None}
+    return {"median": float(np.median(x)), "p99": float(np.percentile(x, 99))}
+
+
+def compute(rec: FlightRecorder, scn: Scenario, t0_s: float, faults: list[ResolvedFault],
+            path_N: np.ndarray, goal_N: np.ndarray | None, waypoints_N: np.ndarray,
+            thrust_to_weight: float, corner_N: np.ndarray | None = None) -> dict:
+    t_abs, X = rec.truth.arrays()
+    m: dict = {"scenario": scn.name, "seed": scn.seed, "articulation": scn.articulation,
+               "config": scn.config}
+    if X.size == 0:
+        m["crashed"] = True
+        m["error"] = "no ground truth recorded"
+        return m
+    t = t_abs - t0_s
+    flying = t >= 0
+    tilt = np.degrees(np.maximum(np.abs(X[:, EUL][:, 0]), np.abs(X[:, EUL][:, 1])))
+    yaw_rate = np.degrees(np.abs(X[:, W][:, 2]))
+    pos = X[:, P]
+    speed = np.linalg.norm(X[:, V], axis=1)
+
+    # Crash: upside down, or hitting the ground fast, at any time after take-off.
+    hard_contact = (X[:, CONTACT] > 0.5) & (speed > 2.5)
+    m["crashed"] = bool(np.any(tilt[flying] > 89.0) or np.any(hard_contact[flying]))
+    m["max_tilt_deg"] = float(tilt[flying].max()) if flying.any() else 0.0
+    m["peak_yaw_rate_dps"] = float(yaw_rate[flying].max()) if flying.any() else 0.0
+
+    # Reference-path tracking (hover: the hold point).
+    ct = np.array([point_to_polyline(p, path_N) for p in pos[flying]]) if flying.any() else np.zeros(0)
+    m["cross_track_rms_m"] = float(np.sqrt(np.mean(ct ** 2))) if ct.size else None
+    m["cross_track_peak_m"] = float(ct.max()) if ct.size else None
+
+    # Faults: per step, max tilt until the next step, and recovery time.
+    fm = []
+    for i, f in enumerate(faults):
+        t_end = faults[i + 1].t_s if i + 1 < len(faults) else t[-1]
+        win = (t >= f.t_s) & (t <= t_end)
+        e = {"t_s": f.t_s, "rotor": f.rotor, "lost_fraction": f.lost_fraction}
+        if win.any():
+            e["max_roll_deg"] = float(np.degrees(np.abs(X[win, 6])).max())
+            e["max_pitch_deg"] = float(np.degrees(np.abs(X[win, 7])).max())
+            ok = (tilt[win] < 5.0) & (ct[win[flying]] < 0.5 if ct.size else True)
+            # recovered = first time after which it stays ok until the window ends
+            bad = np.where(~ok)[0]
+            if bad.size == 0:
+                e["recovery_time_s"] = 0.0
+            elif bad[-1] + 1 < ok.size:
+                e["recovery_time_s"] = float(t[win][bad[-1] + 1] - f.t_s)
+            else:
+                e["recovery_time_s"] = None
+        fm.append(e)
+    m["faults"] = fm
+    after = t >= (faults[0].t_s if faults else 0.0)
+    m["max_tilt_after_fault_deg"] = float(tilt[after].max()) if after.any() else None
+    complete = next((f for f in faults if f.lost_fraction >= 0.999), None)
+    if complete is not None:
+        m["yaw_rate_5s_after_complete_dps"] = _at(t, yaw_rate, complete.t_s + 5.0)
+        # first time after which |yaw rate| stays under the criterion threshold
+        thr = scn.criteria.yaw_rate_recover_dps or 10.0
+        sel = t >= complete.t_s
+        bad = np.where(yaw_rate[sel] >= thr)[0]
+        tt = t[sel]
+        if bad.size == 0:
+            m["yaw_rate_recovery_s"] = 0.0
+        elif bad[-1] + 1 < tt.size:
+            m["yaw_rate_recovery_s"] = float(tt[bad[-1] + 1] - complete.t_s)
+        else:
+            m["yaw_rate_recovery_s"] = None
+        post = t >= complete.t_s
+        m["alt_loss_after_complete_m"] = float(max(0.0, (pos[post, 2] - pos[np.argmin(np.abs(t - complete.t_s)), 2]).max()))
+    if faults:
+        ref_alt = path_N[0][2] if len(path_N) else pos[0, 2]
+        m["max_alt_err_after_fault_m"] = float(np.abs(pos[after, 2] - _alt_ref(pos[after], path_N, ref_alt)).max())
+
+    # Waypoints: closest approach to each.
+    if len(waypoints_N):
+        m["waypoint_errors_m"] = [float(np.linalg.norm(pos[flying] - w, axis=1).min()) for w in waypoints_N]
+    if goal_N is not None:
+        final = pos[-1]
+        m["final_pos_err_m"] = float(np.linalg.norm(final[:2] - goal_N[:2]))
+        m["landed"] = bool(X[-1, CONTACT] > 0.5 and speed[-1] < 0.3)
+    if scn.kind == "hover":
+        hold = path_N[0]
+        after_pos = pos[after] if faults else pos[flying]
+        m["max_pos_err_m"] = float(np.linalg.norm(after_pos - hold, axis=1).max()) if after_pos.size else None
+
+    # Turns: speed through the corner, cross-track peak vs the kinematic floor.
+    if scn.kind == "turn" and corner_N is not None:
+        d_corner = np.linalg.norm(pos[:, :2] - corner_N[:2], axis=1)
+        near = flying & (d_corner < 25.0)
+        if near.any():
+            m["turn_min_speed_m_s"] = float(speed[near].min())
+            m["turn_mean_speed_m_s"] = float(speed[near].mean())
+            m["turn_peak_cross_track_m"] = float(ct[near[flying]].max())
+            m["turn_floor_m"] = turn_floor_m(m["turn_min_speed_m_s"], scn.turn.angle_deg, thrust_to_weight)
+            yaw_ref = _path_heading(pos[near], path_N)
+            m["turn_max_yaw_err_deg"] = float(np.degrees(np.abs(
+                [wrap_pi(a - b) for a, b in zip(X[near, 8], yaw_ref)])).max()) if scn.criteria.max_yaw_err_deg else None
+        cruise = flying & (d_corner > 30.0) & (pos[:, 0] < corner_N[0])
+        m["cruise_speed_m_s"] = float(np.median(speed[cruise])) if cruise.any() else None
+
+    # Estimator errors (estimate vs truth at the estimate's samples).
+    te, E = rec.est.arrays()
+    if E.size and len(t_abs) > 1:
+        idx = np.searchsorted(t_abs, te).clip(0, len(t_abs) - 1)
+        perr = np.linalg.norm(E[:, 0:3] - pos[idx], axis=1)
+        verr = np.linalg.norm(E[:, 3:6] - X[idx, V], axis=1)
+        aerr = np.degrees(np.abs(np.vstack([[wrap_pi(a) for a in (E[:, 6 + k] - X[idx, 6 + k])] for k in range(3)]))).T
+        m["estimator"] = {"pos_rms_m": float(np.sqrt(np.mean(perr ** 2))),
+                          "vel_rms_m_s": float(np.sqrt(np.mean(verr ** 2))),
+                          "att_rms_deg": float(np.sqrt(np.mean(aerr[:, :2] ** 2))),
+                          "att_max_deg": float(aerr[:, :2].max()),
+                          "yaw_max_deg": float(aerr[:, 2].max())}
+    s = _stats(np.asarray(rec.solve_us) / 1000.0)
+    m["nmpc_solve_ms"] = {**s, "n": len(rec.solve_us),
+                          "failed": int(sum(1 for x in rec.nmpc_status if x >= 2))}
+    m["mission_complete"] = rec.mission_complete_t is not None
+    m["passed"], m["failures"] = judge(m, scn)
+    return m
+
+
+def _at(t, y, when):
+    if when > t[-1]:
+        return None
+    return float(y[int(np.argmin(np.abs(t - when)))])
+
+
+def _alt_ref(pos, path_N, default):
+    return np.array([path_N[np.argmin(np.linalg.norm(path_N[:, :2] - p[:2], axis=1))][2]
+                     if len(path_N) else default for p in pos])
+
+
+def _path_heading(pos, path_N):
+    """Heading of the path segment nearest to each position."""
+    out = []
+    for p in pos:
+        best, hd = math.inf, 0.0
+        for a, b in zip(path_N[:-1], path_N[1:]):
+            d = point_to_polyline(p, np.vstack([a, b]))
+            if d < best:
+                best, hd = d, math.atan2(b[1] - a[1], b[0] - a[0])
+        out.append(hd)
+    return out
+
+
+def judge(m: dict, scn: Scenario) -> tuple[bool, list[str]]:
+    c = scn.criteria
+    fails: list[str] = []
+
+    def check(ok, text):
+        if not ok:
+            fails.append(text)
+
+    def le(key, limit, label):
+        v = m.get(key)
+        check(v is not None and v <= limit, f"{label} {v if v is None else round(v, 3)} > {limit}")
+
+    if c.no_crash:
+        check(not m.get("crashed", True), "crashed")
+    if c.max_tilt_after_fault_deg is not None:
+        le("max_tilt_after_fault_deg" if scn.faults else "max_tilt_deg", c.max_tilt_after_fault_deg, "roll/pitch deg")
+    if c.max_pos_err_m is not None:
+        le("max_pos_err_m", c.max_pos_err_m, "position error m")
+    if c.max_alt_err_m is not None:
+        le("max_alt_err_after_fault_m", c.max_alt_err_m, "altitude error m")
+    if c.yaw_rate_recover_within_s is not None:
+        v = m.get("yaw_rate_recovery_s")
+        check(v is not None and v <= c.yaw_rate_recover_within_s,
+              f"yaw rate not under {c.yaw_rate_recover_dps} deg/s within {c.yaw_rate_recover_within_s} s (took {v})")
+    if c.waypoint_tol_m is not None:
+        errs = m.get("waypoint_errors_m") or [math.inf]
+        check(max(errs) <= c.waypoint_tol_m, f"waypoint miss {max(errs):.3f} m > {c.waypoint_tol_m}")
+    if c.land_tol_m is not None:
+        le("final_pos_err_m", c.land_tol_m, "landing error m")
+        check(bool(m.get("landed")), "did not land")
+    if c.max_cross_track_m is not None:
+        le("turn_peak_cross_track_m", c.max_cross_track_m, "turn peak cross-track m")
+    if c.min_speed_in_turn_m_s is not None:
+        v = m.get("turn_min_speed_m_s")
+        check(v is not None and v >= c.min_speed_in_turn_m_s, f"turn min speed {v} < {c.min_speed_in_turn_m_s}")
+    if c.max_yaw_err_deg is not None:
+        le("turn_max_yaw_err_deg", c.max_yaw_err_deg, "yaw error deg")
+    return not fails, fails

@@ -1,0 +1,115 @@
+"""One SITL simulation: plant + sensors + battery + flight stack in lockstep, optionally
+serving MAVLink and writing logs. Everything a scenario, `m4 fly`, `m4 sitl` and replay
+share is here, so they fly the same way.
+
+Determinism: one seed feeds one numpy Generator; the plant, sensors and stack get child
+generators spawned from it in a fixed order.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from flightstack.bus import Bus
+from flightstack.lib.geo import LocalProjection
+from flightstack.params import ParamStore
+from flightstack.stack import ARTICULATIONS, CONFIGURATIONS, FlightStack, model_for
+from flightstack.topics import Mission, MissionItem, VehicleCommand
+
+# Commands the harness sends as if from a ground station on the bus.
+HARNESS_SYSID, HARNESS_COMPID = 255, 0
+
+
+@dataclass
+class SimOptions:
+    articulation: str = "full"
+    config: str = "fault_tolerant"
+    seed: int = 0
+    truth_state: bool = False
+    noise_scale: float = 1.0
+    wind_N: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    params: dict[str, float] = field(default_factory=dict)
+    param_file: str | None = None
+    storage_dir: str | None = None
+    speed: float = 0.0
+    profile: bool = False
+
+
+class Simulation:
+    def __init__(self, opts: SimOptions, edge: Callable[[int], None] | None = None):
+        from sitl.battery import Battery
+        from sitl.lockstep import LockstepRunner
+        from sitl.plant import Plant
+        from sitl.sensors import SensorConfig, SensorSuite
+
+        if opts.articulation not in ARTICULATIONS:
+            raise ValueError(f"articulation {opts.articulation!r} is not one of {ARTICULATIONS}")
+        if opts.config not in CONFIGURATIONS:
+            raise ValueError(f"config {opts.config!r} is not one of {CONFIGURATIONS}")
+        self.opts = opts
+        self.params = ParamStore.default(path=opts.param_file)
+        self.params.set_many({"M4_ARTICULATION": ARTICULATIONS.index(opts.articulation),
+                              "M4_CONFIG": CONFIGURATIONS.index(opts.config),
+                              "SIM_SPEED": opts.speed, **opts.params})
+        self.bus = Bus()
+        self.model = model_for(self.params)
+        self.projection = LocalProjection()
+        rng = np.random.default_rng(opts.seed)
+        sensor_rng, self.harness_rng = rng.spawn(2)
+        self.plant = Plant(self.model, articulation=opts.articulation,
+                           wind_N=np.asarray(opts.wind_N, dtype=float))
+        self.plant.reset(p_N=(0.0, 0.0, 0.0), on_ground=True)
+        self.sensors = SensorSuite(SensorConfig(scale=opts.noise_scale), rng=sensor_rng,
+                                   projection=self.projection)
+        self.battery = Battery()
+        self.stack = FlightStack(self.bus, self.params, self.model, truth_state=opts.truth_state,
+                                 storage_dir=opts.storage_dir, profile=opts.profile)
+        self.runner = LockstepRunner(self.plant, self.sensors, self.battery, self.bus,
+                                     self.stack.scheduler, speed=opts.speed, edge=edge,
+                                     truth_state=opts.truth_state)
+
+    # ---- time ---------------------------------------------------------------------------
+    @property
+    def now_us(self) -> int:
+        return self.plant.time_us
+
+    def run_for(self, seconds: float) -> None:
+        self.runner.run(seconds)
+
+    def run_until(self, pred: Callable[[], bool], timeout_s: float, check_every_s: float = 0.02) -> bool:
+        """Advance until pred() holds (checked every check_every_s of sim time)."""
+        end = self.now_us + int(timeout_s * 1e6)
+        while self.now_us < end:
+            if pred():
+                return True
+            self.runner.run(check_every_s)
+        return pred()
+
+    # ---- inputs, as a ground station would give them -----------------------------------
+    def command(self, command: int, *params: float, **named: float) -> None:
+        p = list(params) + [float("nan")] * (7 - len(params))
+        kw = {f"param{i + 1}": v for i, v in enumerate(p)}
+        kw.update(named)
+        self.bus.publish(VehicleCommand(timestamp_us=self.now_us, command=command,
+                                        source_system=HARNESS_SYSID, source_component=HARNESS_COMPID,
+                                        **kw))
+
+    def upload(self, items: tuple[MissionItem, ...], mission_type: int = 0) -> None:
+        """Validate and publish a mission exactly as the MAVLink upload does."""
+        from flightstack.lib.navigator.validation import validate_mission
+        from flightstack.topics import HomePosition
+
+        home = self.bus.latest(HomePosition)
+        result, msg = validate_mission(items, mission_type, self.params, home)
+        if result != 0:
+            raise ValueError(f"mission refused: {msg}")
+        import zlib
+        mission_id = zlib.crc32(repr([(i.command, i.x, i.y, i.z) for i in items]).encode())
+        self.bus.publish(Mission(timestamp_us=self.now_us, mission_type=mission_type,
+                                 items=tuple(items), mission_id=mission_id))
+
+    def close(self) -> None:
+        self.plant.close()
