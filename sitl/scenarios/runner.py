@@ -196,6 +196,9 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
             if gt is not None and abs(_tilt(gt.q_NB)) > 2.5:
                 sim.run_for(0.5)
                 break  # upside down: the run is lost, stop wasting time
+            if plan.goal_N is None and rec.mission_complete_t is not None and \
+                    sim.now_us * 1e-6 - rec.mission_complete_t > 3.0:
+                break  # a mission that does not land is over once it completes
             s = status()
             if plan.goal_N is not None and s is not None and int(s.arming_state) == 1 and t_s > 1.0:
                 landed_since = landed_since or sim.now_us
