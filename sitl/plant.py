@@ -31,9 +31,10 @@ from sitl import frames
 from sitl.urdf import ARTICULATIONS, write_urdf
 
 GROUND_FRICTION = 0.6
-# POSITION_CONTROL gains in pybullet's normalised units: velocity target per step is
-# kp * position error / dt + target velocity + kd * velocity error (then torque-limited).
-JOINT_KP = 0.2
+# POSITION_CONTROL gains in pybullet's normalised units: the joint velocity the motor aims
+# for over a step is target velocity + kp * position error / dt + kd * velocity error
+# (torque-limited); kp 0.5 halves a tracking error per step.
+JOINT_KP = 0.5
 JOINT_KD = 1.0
 
 # Rotor links have their inertial frame at the link origin, so getLinkState's COM pose
@@ -97,6 +98,7 @@ class Plant:
         lim = model.limits
         self._jmin, self._jmax = lim.joint_min_rad, lim.joint_max_rad
         self._pair_max = lim.sagittal_pair_max_rad
+        self._acc_max = lim.joint_acc_max_rad_s2
         self._tmax = lim.thrust_max_N
         self._alpha = 1.0 - math.exp(-self.dt_s / model.motor_time_constant_s)
         self._kT = [SPIN[i] * model.k_moment for i in range(N_ROTORS)]
@@ -119,6 +121,7 @@ class Plant:
         if not self.full:
             self._enforce_pairs(self._ref, [0.0] * 8)
         self._ref_rate = [0.0] * 8
+        self._ref_start = list(self._ref)
         self._acc = [0.0] * 8
         q_W = frames.quat_nb_to_wb_xyzw(q_NB)
         pos_W = tuple(frames.vec_n_to_w(p_N))
@@ -178,26 +181,45 @@ class Plant:
 
     # ---- stepping -----------------------------------------------------------------------
     def _enforce_pairs(self, ref, rate) -> None:
-        jmin, pmax = self._jmin, self._pair_max
+        jmin, pmax, two_a = self._jmin, self._pair_max, 4.0 * self._acc_max
         for f, r in SIDE_PAIRS:
-            excess = ref[f] + ref[r] - pmax
-            if excess > 0.0:
+            room = pmax - ref[f] - ref[r]
+            s = rate[f] + rate[r]
+            if room <= 0.0:
                 # Back both legs off equally; a leg at its lower stop leaves it to the other.
-                df = min(excess / 2, ref[f] - jmin)
+                df = min(-room / 2, ref[f] - jmin)
                 ref[f] -= df
-                ref[r] = max(jmin, ref[r] - (excess - df))
-                s = rate[f] + rate[r]
+                ref[r] = max(jmin, ref[r] + room + df)
                 if s > 0.0:
                     rate[f] -= s / 2
                     rate[r] -= s / 2
+            elif s > 0.0 and s * s > two_a * room:
+                # Brake the pair so the sum arrives at the limit with zero rate.
+                cut = (s - math.sqrt(two_a * room)) / 2
+                rate[f] -= cut
+                rate[r] -= cut
 
     def _integrate_joints(self) -> None:
-        dt, jmin, jmax = self.dt_s, self._jmin, self._jmax
+        """Reference = integral of the commanded accelerations, kept inside the joint range.
+
+        Like a servo's soft limits, the reference brakes at joint_acc_max before a stop so
+        it reaches the stop at rest instead of slamming into it (the plant's joints then
+        never overshoot by more than the tracking error)."""
+        dt, jmin, jmax, two_a = self.dt_s, self._jmin, self._jmax, 2.0 * self._acc_max
         ref, rate, acc = self._ref, self._ref_rate, self._acc
         n = 8 if self.full else 4
         for k in range(n):
+            x = ref[k]
             w = rate[k] + acc[k] * dt
-            x = ref[k] + w * dt
+            if w > 0.0:
+                d = jmax - x
+                if w * w > two_a * d:
+                    w = math.sqrt(two_a * d) if d > 0.0 else 0.0
+            elif w < 0.0:
+                d = x - jmin
+                if w * w > two_a * d:
+                    w = -math.sqrt(two_a * d) if d > 0.0 else 0.0
+            x += w * dt
             if x <= jmin:
                 x = jmin
                 if w < 0.0:
@@ -215,7 +237,7 @@ class Plant:
         n = self._nj
         self._p.setJointMotorControlArray(
             self.robot, self.joint_idx, pybullet.POSITION_CONTROL,
-            targetPositions=self._ref[:n], targetVelocities=self._ref_rate[:n],
+            targetPositions=self._ref_start[:n], targetVelocities=self._ref_rate[:n],
             forces=self._forces, positionGains=self._kp, velocityGains=self._kd)
 
     def step(self) -> None:
@@ -241,6 +263,9 @@ class Plant:
             c = -self.drag_coeff * math.sqrt(rx * rx + ry * ry + rz * rz)
             pos, _ = p.getBasePositionAndOrientation(robot)
             p.applyExternalForce(robot, -1, (c * rx, c * ry, c * rz), pos, WORLD)
+        # pybullet's motor reaches p_target + v_target*dt at the end of the step, so the
+        # position target is the reference at the start of the step.
+        self._ref_start[:] = self._ref
         self._integrate_joints()
         self._send_joint_targets()
         p.stepSimulation()
