@@ -1,0 +1,68 @@
+"""`m4 sitl`: the SITL serving MAVLink like PX4 SITL, until Ctrl-C / SIGTERM.
+
+Logs (ULog of the topics, tlog of both links) go to --log-dir, flushed on exit.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+
+
+def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str = "full", seed: int = 0,
+          params: dict | None = None, log_dir: str | None = None, truth_state: bool = False,
+          signing_key: str | None = None, config: str = "fault_tolerant", storage_dir: str | None = None,
+          ready_file: str | None = None) -> int:
+    from mavlink.endpoint import MavlinkEndpoint
+    from sitl.sim import SimOptions, Simulation
+
+    stop = {"flag": False}
+
+    def _stop(signum, frame):
+        stop["flag"] = True
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+
+    if log_dir:
+        os.makedirs(log_dir, exist_ok=True)
+    storage_dir = storage_dir or log_dir
+    sim = Simulation(SimOptions(articulation=articulation, config=config, seed=seed,
+                                truth_state=truth_state, params=params or {}, speed=speed,
+                                storage_dir=storage_dir,
+                                param_file=os.path.join(storage_dir, "params.json") if storage_dir else None))
+    ulog = None
+    tlog_path = os.path.join(log_dir, "flight.tlog") if log_dir else None
+    if log_dir:
+        from flightstack.logger.ulog import UlogLogger
+        ulog = UlogLogger(os.path.join(log_dir, "flight.ulg"), sim.params,
+                          info={"sys_name": "M4", "seed": str(seed)})
+        ulog.attach(sim.bus)
+    key = None
+    if signing_key:
+        try:
+            key = bytes.fromhex(open(signing_key).read().strip())
+        except (OSError, ValueError) as e:
+            print(f"m4 sitl: cannot read signing key {signing_key}: {e}", file=sys.stderr)
+            return 2
+    endpoint = MavlinkEndpoint(sim.bus, sim.params, tlog=tlog_path, signing_key=key)
+    endpoint.start()
+    sim.runner.edge = endpoint.poll
+    print(f"m4 sitl: serving MAVLink (GCS udp 18570 -> 14550, API 14580 -> 14540), "
+          f"articulation {articulation}, speed {speed:g}x", file=sys.stderr, flush=True)
+    if ready_file:
+        open(ready_file, "w").write("ready\n")
+    end_us = None if duration_s is None else int(duration_s * 1e6)
+    wall0 = time.perf_counter()
+    try:
+        while not stop["flag"] and (end_us is None or sim.now_us < end_us):
+            sim.run_for(0.05)
+    finally:
+        endpoint.close()
+        if ulog is not None:
+            ulog.close()
+        sim.close()
+    wall = time.perf_counter() - wall0
+    print(f"m4 sitl: stopped after {sim.now_us * 1e-6:.1f} s simulated in {wall:.1f} s "
+          f"(real-time factor {sim.now_us * 1e-6 / max(wall, 1e-9):.2f})", file=sys.stderr)
+    return 0
