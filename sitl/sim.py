@@ -36,6 +36,10 @@ class SimOptions:
     storage_dir: str | None = None
     speed: float = 0.0
     profile: bool = False
+    journal_path: str | None = None  # inputs.jsonl: the inbound stream, for m4 replay
+
+    def to_dict(self) -> dict:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
 
 
 class Simulation:
@@ -70,6 +74,13 @@ class Simulation:
         self.runner = LockstepRunner(self.plant, self.sensors, self.battery, self.bus,
                                      self.stack.scheduler, speed=opts.speed, edge=edge,
                                      truth_state=opts.truth_state)
+        self.journal = None
+        if opts.journal_path:
+            from sitl.journal import InputJournal
+            self._journal_file = open(opts.journal_path, "w")
+            self.journal = InputJournal(self._journal_file)
+            self.bus.taps.append(self.journal)
+            self.params.observers.append(lambda n, v: self.journal.param_changed(self.now_us, n, v))
 
     # ---- time ---------------------------------------------------------------------------
     @property
@@ -112,4 +123,7 @@ class Simulation:
                                  items=tuple(items), mission_id=mission_id))
 
     def close(self) -> None:
+        if self.journal is not None:
+            self._journal_file.close()
+            self.journal = None
         self.plant.close()
