@@ -138,9 +138,11 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
     from sitl.sim import SimOptions, Simulation
 
     params = {"SYS_FAILURE_EN": 1, **scn.params}
-    sim = Simulation(SimOptions(articulation=scn.articulation, config=scn.config, seed=scn.seed,
-                                truth_state=scn.truth_state, noise_scale=scn.sensor_noise_scale,
-                                wind_N=scn.wind_N, params=params, profile=False))
+    opts = SimOptions(articulation=scn.articulation, config=scn.config, seed=scn.seed,
+                      truth_state=scn.truth_state, noise_scale=scn.sensor_noise_scale,
+                      wind_N=scn.wind_N, params=params, profile=False,
+                      journal_path=os.path.join(out_dir, "inputs.jsonl") if out_dir else None)
+    sim = Simulation(opts)
     rec = FlightRecorder()
     sim.bus.taps.append(rec)
     ulog = None
@@ -221,12 +223,22 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
     finally:
         if ulog is not None:
             ulog.close()
-    if out_dir:
-        _write_run_folder(out_dir, scn, m, rec, plan, resolved, animate)
     sim.close()
+    if out_dir:
+        write_trace(out_dir, opts, rec, sim.now_us)
+        _write_run_folder(out_dir, scn, m, rec, plan, resolved, animate)
     m["_recorder"] = rec
     m["_plan"] = plan
     return m
+
+
+def write_trace(out_dir: str, opts, rec: FlightRecorder, end_us: int) -> None:
+    """sim.json (how to rebuild the simulation) and truth.npz (float64 ground truth at the
+    recorder's rate) beside the logs: what `m4 replay` needs to re-fly and compare."""
+    with open(os.path.join(out_dir, "sim.json"), "w") as f:
+        json.dump({"options": opts.to_dict(), "end_us": end_us}, f, indent=1)
+    t, X = rec.truth.arrays()
+    np.savez(os.path.join(out_dir, "truth.npz"), t=t, X=X)
 
 
 def _tilt(q) -> float:
