@@ -133,16 +133,22 @@ class _Progress:
 
 
 def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = False,
-                 animate: bool = False, write_logs: bool = True) -> dict:
-    """Fly one scenario; returns its metrics (and writes the run folder if out_dir)."""
+                 animate: bool = False, write_logs: bool = True, profile: bool = False,
+                 on_sim=None) -> dict:
+    """Fly one scenario; returns its metrics (and writes the run folder if out_dir).
+
+    profile=True adds the per-module CPU breakdown; on_sim(sim) is called once the
+    simulation exists (the stack bench attaches a MAVLink endpoint there)."""
     from sitl.sim import SimOptions, Simulation
 
     params = {"SYS_FAILURE_EN": 1, **scn.params}
     opts = SimOptions(articulation=scn.articulation, config=scn.config, seed=scn.seed,
                       truth_state=scn.truth_state, noise_scale=scn.sensor_noise_scale,
-                      wind_N=scn.wind_N, params=params, profile=False,
+                      wind_N=scn.wind_N, params=params, profile=profile,
                       journal_path=os.path.join(out_dir, "inputs.jsonl") if out_dir else None)
     sim = Simulation(opts)
+    if on_sim is not None:
+        on_sim(sim)
     rec = FlightRecorder()
     sim.bus.taps.append(rec)
     ulog = None
@@ -215,6 +221,8 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
         m["sim_time_s"] = sim.now_us * 1e-6
         m["wall_time_s"] = time.perf_counter() - wall0
         m["rtf"] = m["sim_time_s"] / max(m["wall_time_s"], 1e-9)
+        if profile:
+            m["breakdown"] = sim.stack.scheduler.breakdown()
     except RuntimeError as e:
         prog.done()
         m = {"scenario": scn.name, "seed": scn.seed, "passed": False, "crashed": False,
