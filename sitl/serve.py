@@ -34,7 +34,7 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
     ulog = None
     tlog_path = os.path.join(log_dir, "flight.tlog") if log_dir else None
     if log_dir:
-        from flightstack.logger.ulog import UlogLogger
+        from flightstack.logger.ulog_logger import UlogLogger
         ulog = UlogLogger(os.path.join(log_dir, "flight.ulg"), sim.params,
                           info={"sys_name": "M4", "seed": str(seed)})
         ulog.attach(sim.bus)
