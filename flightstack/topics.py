@@ -439,3 +439,47 @@ class FailureInjection:
     failure_type: int
     instance: int
     fraction: float = 1.0
+
+
+# ---------------------------------------------------------------------------------------
+# Commander <-> navigator
+# ---------------------------------------------------------------------------------------
+class SetpointType(IntEnum):
+    """PX4 position_setpoint.type: what the navigator is doing right now."""
+
+    POSITION = 0
+    VELOCITY = 1
+    LOITER = 2
+    TAKEOFF = 3
+    LAND = 4
+    IDLE = 5
+
+
+@dataclass(frozen=True)
+class NavigatorCommand:
+    """A VehicleCommand the commander accepted whose parameters the navigator carries out
+    (takeoff altitude, reposition target, speed change, mission current). Same fields as
+    VehicleCommand; only the commander publishes it, after answering the command."""
+
+    timestamp_us: int
+    command: int
+    param1: float = float("nan")
+    param2: float = float("nan")
+    param3: float = float("nan")
+    param4: float = float("nan")
+    param5: float = float("nan")
+    param6: float = float("nan")
+    param7: float = float("nan")
+    frame: int = 0
+
+
+@dataclass(frozen=True)
+class NavigatorStatus:
+    """Navigator -> commander: what it can fly and how far it got."""
+
+    timestamp_us: int
+    nav_state: int = 4  # the NavState the navigator is executing
+    setpoint_type: SetpointType = SetpointType.IDLE
+    mission_valid: bool = False  # a stored, non-empty MISSION it can fly
+    takeoff_done: bool = False  # AUTO.TAKEOFF reached its altitude (commander -> AUTO.LOITER)
+    landing: bool = False  # descending to land (LAND, RTL final, mission land item)
