@@ -1,0 +1,50 @@
+"""The thesis matrix, flown closed-loop on the EKF estimate with sensor noise.
+
+Each scenario's own pass criteria (missions/scenarios/*.toml) are the thesis goals we must
+beat; the test asserts them and a few headline numbers directly.
+"""
+import pytest
+
+from sitl.scenarios.runner import run_scenario
+from sitl.scenarios.schema import load
+
+
+def _fly(name, tmp_path=None, **over):
+    from sitl.scenarios.schema import apply_overrides
+    scn = apply_overrides(load(name), over) if over else load(name)
+    m = run_scenario(scn, out_dir=str(tmp_path) if tmp_path else None)
+    return m
+
+
+def test_stage2_hover_rides_through_complete_loss_of_rotor_4(tmp_path):
+    m = _fly("stage2-hover", tmp_path)
+    assert not m["crashed"], m.get("failures")
+    assert m["max_pos_err_m"] <= 0.5
+    assert m["max_tilt_after_fault_deg"] <= 10.0
+    assert m["yaw_rate_recovery_s"] is not None and m["yaw_rate_recovery_s"] <= 3.0
+    assert m["passed"], m["failures"]
+    # the run folder holds what the output contract promises
+    for f in ("flight.ulg", "metrics.json", "scenario.toml", "states.png", "inputs.jsonl", "truth.npz"):
+        assert (tmp_path / f).exists(), f
+
+
+def test_stage2_waypoints_reaches_every_waypoint_and_lands_on_the_goal():
+    m = _fly("stage2-waypoints")
+    assert m["passed"], m["failures"]
+    assert max(m["waypoint_errors_m"]) <= 0.5
+    assert m["landed"] and m["final_pos_err_m"] <= 0.5
+
+
+@pytest.mark.parametrize("name", ["stage1-forward", "stage1-waypoints"])
+def test_stage1_sagittal_only_survives_with_yaw_spinning(name):
+    m = _fly(name)
+    assert m["passed"], m["failures"]
+    assert m["max_tilt_after_fault_deg"] <= 20.0
+
+
+@pytest.mark.parametrize("name", ["agile-30", "agile-60", "agile-90", "agile-120"])
+def test_agile_turns_beat_the_thesis_within_the_kinematic_floor(name):
+    m = _fly(name)
+    assert m["cruise_speed_m_s"] >= 13.5
+    assert m["turn_peak_cross_track_m"] >= m["turn_floor_m"] - 1e-6  # physics holds
+    assert m["passed"], m["failures"]
