@@ -1,0 +1,462 @@
+"""The estimator around the EKF: sample checks, ground alignment, fusion logic, health.
+
+    est = Estimator(EstimatorConfig(), LocalProjection())
+    state, status = est.step(now_us, samples)   # samples: Sensor*/JointEncoders topics
+
+`process(samples)` runs the filter only (the benchmarked part); `outputs(now_us)` builds the
+topics. `state` is None until ground alignment is done. Samples are handled in sample-time
+order; a measurement is fused against the buffered state at its sample time.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from flightstack.lib.ekf.filter import (GRAVITY, IBA, IBG, IBH, IP, ITH, IV, N_STATES, EkfNoise,
+                                        InertialEkf)
+from flightstack.lib.geo import LocalProjection
+from flightstack.lib.rotation import euler_to_quat, quat_to_dcm, wrap_pi
+from flightstack.topics import (EstimatorStatus, JointEncoders, SensorBaro, SensorGps, SensorImu,
+                                SensorMag, VehicleState)
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Every tunable of the estimator, named after its parameter (see modules/estimator/params.py)."""
+
+    gyr_noise: float = 0.003
+    acc_noise: float = 0.03
+    gyr_b_noise: float = 0.0002
+    acc_b_noise: float = 0.002
+    abl_lim: float = 0.4
+    gbias_init: float = 0.01
+    abias_init: float = 0.05
+    gps_p_noise: float = 0.05
+    gps_v_noise: float = 0.03
+    baro_noise: float = 0.05
+    mag_noise: float = 0.002
+    mag_decl_deg: float = 4.09
+    gps_p_gate: float = 5.0
+    gps_v_gate: float = 5.0
+    baro_gate: float = 5.0
+    hdg_gate: float = 3.0
+    gps_delay_ms: float = 0.0
+    baro_delay_ms: float = 0.0
+    mag_delay_ms: float = 0.0
+    req_eph: float = 3.0
+    req_epv: float = 5.0
+    req_nsats: int = 6
+    eph_max: float = 1.0
+    evh_max: float = 1.0
+    epv_max: float = 2.0
+    gps_reset_s: float = 3.0
+
+    PARAM_NAMES = {
+        "gyr_noise": "EKF2_GYR_NOISE", "acc_noise": "EKF2_ACC_NOISE", "gyr_b_noise": "EKF2_GYR_B_NOISE",
+        "acc_b_noise": "EKF2_ACC_B_NOISE", "abl_lim": "EKF2_ABL_LIM", "gbias_init": "EKF2_GBIAS_INIT",
+        "abias_init": "EKF2_ABIAS_INIT", "gps_p_noise": "EKF2_GPS_P_NOISE", "gps_v_noise": "EKF2_GPS_V_NOISE",
+        "baro_noise": "EKF2_BARO_NOISE", "mag_noise": "EKF2_MAG_NOISE", "mag_decl_deg": "EKF2_MAG_DECL",
+        "gps_p_gate": "EKF2_GPS_P_GATE", "gps_v_gate": "EKF2_GPS_V_GATE", "baro_gate": "EKF2_BARO_GATE",
+        "hdg_gate": "EKF2_HDG_GATE", "gps_delay_ms": "EKF2_GPS_DELAY", "baro_delay_ms": "EKF2_BARO_DELAY",
+        "mag_delay_ms": "EKF2_MAG_DELAY", "req_eph": "EKF2_REQ_EPH", "req_epv": "EKF2_REQ_EPV",
+        "req_nsats": "EKF2_REQ_NSATS", "eph_max": "M4_EKF_EPH_MAX", "evh_max": "M4_EKF_EVH_MAX",
+        "epv_max": "M4_EKF_EPV_MAX", "gps_reset_s": "M4_EKF_GPS_RST",
+    }
+
+    @classmethod
+    def from_params(cls, store) -> "EstimatorConfig":
+        return cls(**{f.name: store.get(cls.PARAM_NAMES[f.name]) for f in fields(cls)})
+
+    def noise(self) -> EkfNoise:
+        return EkfNoise(gyro_noise=self.gyr_noise, accel_noise=self.acc_noise,
+                        gyro_bias_noise=self.gyr_b_noise, accel_bias_noise=self.acc_b_noise,
+                        accel_bias_limit=self.abl_lim)
+
+
+# Plausibility limits: a sample outside them is treated like a non-finite one.
+ACCEL_MAX = 300.0  # m/s^2 (about 30 g)
+GYRO_MAX = 40.0  # rad/s (about 2300 deg/s)
+MAG_MAX = 4.0  # gauss
+ALIGN_TIME_US = 1_000_000
+ALIGN_FORCE_US = 5_000_000  # align anyway (with wide tilt variance) if never still this long
+GPS_TIMEOUT_US = 1_000_000
+CONVERGE_HOLD_US = 1_000_000
+TILT_STD_MAX = math.radians(3.0)
+YAW_STD_MAX = math.radians(5.0)
+TEST_RATIO_TAU_S = 1.0
+TEST_RATIO_CONVERGED = 0.5
+
+
+class Estimator:
+    def __init__(self, config: EstimatorConfig = EstimatorConfig(), projection: LocalProjection = LocalProjection()):
+        self.projection = projection
+        self.ekf = InertialEkf(config.noise())
+        self.configure(config)
+        self.aligned = False
+        self._align_reset(0)
+        self._align_first_us = None
+        self.gps_aiding = False
+        self.last_gps_sample_us = -10**18
+        self.last_gps_hpos_fused_us = -10**18
+        self.last_gps_vel_fused_us = -10**18
+        self.first_hpos_reject_us = None
+        self.first_vel_reject_us = None
+        self.gps_fix = 0
+        self.aligned_us = 0
+        self.converged_since_us = None
+        self.joints: JointEncoders | None = None
+        self.last_imu_us = None
+        self.counts = {"nonfinite": 0, "stale": 0, "gps_pos": 0, "gps_hgt": 0, "gps_vel": 0,
+                       "baro": 0, "mag": 0, "gps_quality": 0}
+        self.resets = {"gps_pos": 0, "gps_vel": 0}
+        self.ratio = {"pos": 0.0, "vel": 0.0, "hgt": 0.0, "mag": 0.0}
+        self.ratio_lp = {"pos": 0.0, "vel": 0.0, "hgt": 0.0, "mag": 0.0}
+        self._lp_t = {}
+
+    def configure(self, config: EstimatorConfig) -> None:
+        self.cfg = config
+        self.ekf.set_noise(config.noise())
+        self._decl = math.radians(config.mag_decl_deg)
+        self._H_gps = np.zeros((6, N_STATES))
+        for i in range(3):
+            self._H_gps[i, IP + i] = 1.0
+            self._H_gps[3 + i, IV + i] = 1.0
+        self._H_baro = np.zeros((1, N_STATES))
+        self._H_baro[0, IP + 2] = -1.0
+        self._H_baro[0, IBH] = 1.0
+        self._R_baro = np.array([[config.baro_noise ** 2]])
+        self._H_mag = np.zeros((1, N_STATES))
+
+    # ---- public ------------------------------------------------------------------------------
+    @property
+    def rejected_count(self) -> int:
+        return sum(v for k, v in self.counts.items() if k != "gps_quality")
+
+    def step(self, now_us: int, samples) -> tuple[VehicleState | None, EstimatorStatus]:
+        self.process(samples)
+        return self.outputs(now_us)
+
+    def process(self, samples) -> None:
+        for s in sorted(samples, key=_order):
+            t = type(s)
+            if t is SensorImu:
+                self._on_imu(s)
+            elif t is SensorGps:
+                self._on_gps(s)
+            elif t is SensorBaro:
+                self._on_baro(s)
+            elif t is SensorMag:
+                self._on_mag(s)
+            elif t is JointEncoders:
+                self._on_joints(s)
+
+    # ---- IMU ---------------------------------------------------------------------------------
+    def _on_imu(self, s: SensorImu) -> None:
+        a, w = s.accel_B, s.gyro_B
+        ax, ay, az = float(a[0]), float(a[1]), float(a[2])
+        wx, wy, wz = float(w[0]), float(w[1]), float(w[2])
+        # NaN fails every comparison, so "not (x < max)" rejects it with the implausible ones
+        if not (ax * ax + ay * ay + az * az < ACCEL_MAX * ACCEL_MAX
+                and wx * wx + wy * wy + wz * wz < GYRO_MAX * GYRO_MAX):
+            self.counts["nonfinite"] += 1
+            return
+        t = s.timestamp_sample_us
+        if self.last_imu_us is not None and t <= self.last_imu_us:
+            self.counts["stale"] += 1
+            return
+        self.last_imu_us = t
+        if not self.aligned:
+            self._align_imu(t, (ax, ay, az), (wx, wy, wz))
+            return
+        self.ekf.predict(t, (ax, ay, az), (wx, wy, wz))
+        if not self.ekf.nominal_finite():  # cannot happen from checked input; never publish it
+            self.counts["nonfinite"] += 1
+            self._realign()
+
+    # ---- ground alignment --------------------------------------------------------------------
+    def _align_reset(self, t_us: int) -> None:
+        self._al_t0 = t_us
+        self._al_n = 0
+        self._al_acc = np.zeros(3)
+        self._al_gyr = np.zeros(3)
+        self._al_mag = np.zeros(3)
+        self._al_nmag = 0
+        self._al_baro = 0.0
+        self._al_nbaro = 0
+        self._al_gps: SensorGps | None = None
+
+    def _realign(self) -> None:
+        self.aligned = False
+        self.gps_aiding = False
+        self._align_reset(self.last_imu_us or 0)
+        self._align_first_us = None
+
+    def _align_imu(self, t, acc, gyr) -> None:
+        if self._align_first_us is None:
+            self._align_first_us = t
+            self._align_reset(t)
+        still = (abs(math.sqrt(acc[0] ** 2 + acc[1] ** 2 + acc[2] ** 2) - GRAVITY) < 1.5
+                 and math.sqrt(gyr[0] ** 2 + gyr[1] ** 2 + gyr[2] ** 2) < 0.2)
+        forced = t - self._align_first_us >= ALIGN_FORCE_US
+        if not still and not forced:
+            self._align_reset(t)
+            return
+        self._al_n += 1
+        self._al_acc += acc
+        self._al_gyr += gyr
+        if t - self._al_t0 >= ALIGN_TIME_US and self._al_n >= 50 and (self._al_nmag > 0 or forced):
+            self._align(t, still_all=not forced)
+
+    def _align(self, t_us: int, still_all: bool) -> None:
+        cfg = self.cfg
+        f = self._al_acc / self._al_n
+        roll = math.atan2(-f[1], -f[2])
+        pitch = math.atan2(f[0], math.hypot(f[1], f[2]))
+        q_tilt = euler_to_quat(roll, pitch, 0.0)
+        yaw_var = math.radians(5.0) ** 2
+        if self._al_nmag > 0:
+            m_h = quat_to_dcm(q_tilt) @ (self._al_mag / self._al_nmag)
+            yaw = wrap_pi(self._decl - math.atan2(m_h[1], m_h[0]))
+            yaw_var = (cfg.mag_noise / max(math.hypot(m_h[0], m_h[1]), 0.05)) ** 2 / self._al_nmag \
+                + math.radians(1.0) ** 2
+        else:
+            yaw, yaw_var = 0.0, math.pi ** 2
+        q = euler_to_quat(roll, pitch, yaw)
+        R = quat_to_dcm(q)
+        bg = self._al_gyr / self._al_n if still_all else np.zeros(3)
+        bg = np.clip(bg, -0.2, 0.2)
+        P = np.zeros(N_STATES)
+        gps = self._al_gps
+        p = np.zeros(3)
+        if self._al_nbaro:
+            p[2] = -(self._al_baro / self._al_nbaro - self.projection.ref_alt_m)
+        P[IP:IP + 3] = (100.0 ** 2, 100.0 ** 2, (3 * cfg.baro_noise) ** 2 + 0.25)
+        if gps is not None:
+            p = np.array(self.projection.to_ned(gps.lat_deg, gps.lon_deg, gps.alt_m))
+            eph, epv = self._gps_noise(gps)
+            P[IP:IP + 3] = (eph ** 2, eph ** 2, epv ** 2)
+            self.gps_aiding = True
+        bh = 0.0
+        if self._al_nbaro:
+            bh = self._al_baro / self._al_nbaro - self.projection.ref_alt_m + p[2]
+        P[IV:IV + 3] = 0.1 ** 2 if still_all else 2.0 ** 2
+        tilt_var = math.radians(0.3) ** 2 if still_all else math.radians(10.0) ** 2
+        P[ITH:ITH + 3] = (tilt_var, tilt_var, yaw_var)
+        gb_sd = max(cfg.gyr_noise / math.sqrt(self._al_n), 1e-3) if still_all else cfg.gbias_init
+        P[IBG:IBG + 3] = gb_sd ** 2
+        P[IBA:IBA + 3] = cfg.abias_init ** 2
+        P[IBH] = (3 * cfg.baro_noise) ** 2 + 1.0
+        self.ekf.initialise(t_us, p, np.zeros(3), q, bg, np.zeros(3), bh, P)
+        if still_all:
+            # the accelerometer bias hides in the levelled tilt: seed that correlation
+            M = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]) @ R / GRAVITY
+            Pba = cfg.abias_init ** 2
+            Pk = self.ekf.kf.P
+            Pk[ITH:ITH + 3, ITH:ITH + 3] += Pba * M @ M.T
+            Pk[ITH:ITH + 3, IBA:IBA + 3] = Pba * M
+            Pk[IBA:IBA + 3, ITH:ITH + 3] = Pba * M.T
+        self.aligned = True
+        self.aligned_us = t_us
+        self.converged_since_us = None
+        if gps is not None:
+            self.last_gps_hpos_fused_us = self.last_gps_vel_fused_us = gps.timestamp_sample_us
+
+    # ---- GPS ---------------------------------------------------------------------------------
+    def _gps_noise(self, g: SensorGps) -> tuple[float, float]:
+        cfg = self.cfg
+        return max(g.eph_m, cfg.gps_p_noise), max(g.epv_m, 1.5 * cfg.gps_p_noise)
+
+    def _on_gps(self, g: SensorGps) -> None:
+        if not (_finite(g.lat_deg, g.lon_deg, g.alt_m, g.eph_m, g.epv_m) and np.all(np.isfinite(g.v_N))):
+            self.counts["nonfinite"] += 1
+            return
+        self.gps_fix = int(g.fix_type)
+        cfg = self.cfg
+        if (g.fix_type < 3 or g.satellites < cfg.req_nsats or g.eph_m > cfg.req_eph
+                or g.epv_m > cfg.req_epv):
+            self.counts["gps_quality"] += 1
+            return
+        ts = g.timestamp_sample_us - int(cfg.gps_delay_ms * 1000)
+        self.last_gps_sample_us = ts
+        if not self.aligned:
+            self._al_gps = g
+            return
+        ekf = self.ekf
+        z_p = np.array(self.projection.to_ned(g.lat_deg, g.lon_deg, g.alt_m))
+        z_v = np.asarray(g.v_N, float)
+        eph, epv = self._gps_noise(g)
+        st = ekf.state_at(ts)
+        if st is None:
+            self.counts["stale"] += 1
+            return
+        p_s, v_s, _ = st
+        if not self.gps_aiding:  # first GPS (or after a realign without one): jump to it
+            ekf.reset_position(z_p + (np.array(ekf.p) - p_s), eph ** 2, idx=(0, 1))
+            ekf.reset_velocity(z_v + (np.array(ekf.v) - v_s), cfg.gps_v_noise ** 2 * np.ones(3))
+            self.gps_aiding = True
+            self.last_gps_hpos_fused_us = self.last_gps_vel_fused_us = ts
+            return
+        y = np.concatenate([z_p - p_s, z_v - v_s])
+        Rd = np.array([eph ** 2, eph ** 2, epv ** 2] + [cfg.gps_v_noise ** 2] * 3)
+        P = ekf.P
+        S = np.array([P[IP, IP], P[IP + 1, IP + 1], P[IP + 2, IP + 2],
+                      P[IV, IV], P[IV + 1, IV + 1], P[IV + 2, IV + 2]]) + Rd
+        r = y * y / S
+        r_pos = max(r[0], r[1]) / cfg.gps_p_gate ** 2
+        r_hgt = r[2] / cfg.gps_p_gate ** 2
+        r_vel = max(r[3], r[4], r[5]) / cfg.gps_v_gate ** 2
+        self._set_ratio("pos", r_pos, ts)
+        self._set_ratio("vel", r_vel, ts)
+        rows = []
+        if r_pos <= 1.0:
+            rows += [0, 1]
+            self.last_gps_hpos_fused_us = ts
+            self.first_hpos_reject_us = None
+        else:
+            self.counts["gps_pos"] += 1
+            if self.first_hpos_reject_us is None:
+                self.first_hpos_reject_us = ts
+        if r_hgt <= 1.0:
+            rows.append(2)
+        else:
+            self.counts["gps_hgt"] += 1
+        if r_vel <= 1.0:
+            rows += [3, 4, 5]
+            self.last_gps_vel_fused_us = ts
+            self.first_vel_reject_us = None
+        else:
+            self.counts["gps_vel"] += 1
+            if self.first_vel_reject_us is None:
+                self.first_vel_reject_us = ts
+        if rows:
+            H = self._H_gps[rows]
+            ekf.fuse(ts, y[rows], H, np.diag(Rd[rows]), gate=1e9)
+        # consistently refused while fresh: the filter is wrong, not the GPS (PX4 does the same)
+        reset_us = cfg.gps_reset_s * 1e6
+        if r_pos > 1.0 and ts - self.last_gps_hpos_fused_us > reset_us:
+            ekf.reset_position(z_p + (np.array(ekf.p) - p_s), eph ** 2, idx=(0, 1))
+            self.resets["gps_pos"] += 1
+            self.last_gps_hpos_fused_us = ts
+        if r_vel > 1.0 and ts - self.last_gps_vel_fused_us > reset_us:
+            ekf.reset_velocity(z_v + (np.array(ekf.v) - v_s), cfg.gps_v_noise ** 2 * np.ones(3))
+            self.resets["gps_vel"] += 1
+            self.last_gps_vel_fused_us = ts
+
+    # ---- baro --------------------------------------------------------------------------------
+    def _on_baro(self, b: SensorBaro) -> None:
+        if not _finite(b.alt_m):
+            self.counts["nonfinite"] += 1
+            return
+        if not self.aligned:
+            self._al_baro += b.alt_m
+            self._al_nbaro += 1
+            return
+        ts = b.timestamp_sample_us - int(self.cfg.baro_delay_ms * 1000)
+        st = self.ekf.state_at(ts)
+        if st is None:
+            self.counts["stale"] += 1
+            return
+        h = b.alt_m - self.projection.ref_alt_m
+        y = np.array([h - (-st[0][2] + self.ekf.bh)])
+        res = self.ekf.fuse(ts, y, self._H_baro, self._R_baro, self.cfg.baro_gate)
+        self._set_ratio("hgt", res.test_ratio, ts)
+        if not res.accepted:
+            self.counts["baro"] += 1
+
+    # ---- magnetometer (heading only) ---------------------------------------------------------
+    def _on_mag(self, m: SensorMag) -> None:
+        mb = np.asarray(m.mag_B, float)
+        if not (np.all(np.isfinite(mb)) and float(mb @ mb) < MAG_MAX ** 2):
+            self.counts["nonfinite"] += 1
+            return
+        if not self.aligned:
+            self._al_mag += mb
+            self._al_nmag += 1
+            return
+        ts = m.timestamp_sample_us - int(self.cfg.mag_delay_ms * 1000)
+        st = self.ekf.state_at(ts)
+        if st is None:
+            self.counts["stale"] += 1
+            return
+        R = quat_to_dcm(st[2])
+        m_N = R @ mb
+        h = math.hypot(m_N[0], m_N[1])
+        c0, c1, c2 = R[0, 0], R[1, 0], R[2, 0]
+        d = c0 * c0 + c1 * c1
+        if h < 0.02 or d < 0.05:  # no horizontal field, or pitched near 90 deg: yaw undefined
+            return
+        y = np.array([wrap_pi(self._decl - math.atan2(m_N[1], m_N[0]))])
+        H = self._H_mag
+        H[0, ITH:ITH + 3] = (-c0 * c2 / d, -c1 * c2 / d, 1.0)
+        res = self.ekf.fuse(ts, y, H, np.array([[(self.cfg.mag_noise / h) ** 2]]), self.cfg.hdg_gate)
+        self._set_ratio("mag", res.test_ratio, ts)
+        if not res.accepted:
+            self.counts["mag"] += 1
+
+    def _on_joints(self, j: JointEncoders) -> None:
+        if not all(np.all(np.isfinite(a)) for a in (j.phi, j.psi, j.phi_rate, j.psi_rate)):
+            self.counts["nonfinite"] += 1
+            return
+        self.joints = j
+
+    def _set_ratio(self, key: str, r: float, t_us: int) -> None:
+        self.ratio[key] = r
+        dt = (t_us - self._lp_t.get(key, t_us)) * 1e-6
+        self._lp_t[key] = t_us
+        a = min(1.0, max(0.0, dt) / TEST_RATIO_TAU_S)
+        self.ratio_lp[key] += a * (min(r, 10.0) - self.ratio_lp[key])
+
+    # ---- outputs -----------------------------------------------------------------------------
+    def stds(self) -> tuple[float, float, float, float, float]:
+        """(horizontal position, vertical position, velocity, tilt, yaw) 1-sigma."""
+        P = self.ekf.P
+        return (math.sqrt(P[0, 0] + P[1, 1]), math.sqrt(P[2, 2]),
+                math.sqrt(P[3, 3] + P[4, 4] + P[5, 5]), math.sqrt(P[6, 6] + P[7, 7]), math.sqrt(P[8, 8]))
+
+    def outputs(self, now_us: int) -> tuple[VehicleState | None, EstimatorStatus]:
+        cfg = self.cfg
+        fix = self.gps_fix if now_us - self.last_gps_sample_us < GPS_TIMEOUT_US else 0
+        if not self.aligned:
+            return None, EstimatorStatus(timestamp_us=now_us, rejected_count=self.rejected_count, gps_fix=fix)
+        ekf = self.ekf
+        eph, epv, evh, tilt_sd, yaw_sd = self.stds()
+        att_ok = tilt_sd < TILT_STD_MAX
+        vel_ok = self.gps_aiding and evh < cfg.evh_max
+        pos_ok = self.gps_aiding and eph < cfg.eph_max
+        hgt_ok = epv < cfg.epv_max
+        lp = self.ratio_lp
+        healthy = (att_ok and vel_ok and pos_ok and hgt_ok and yaw_sd < YAW_STD_MAX
+                   and max(lp.values()) < TEST_RATIO_CONVERGED)
+        if not healthy:
+            self.converged_since_us = None
+        elif self.converged_since_us is None:
+            self.converged_since_us = now_us
+        converged = healthy and now_us - self.converged_since_us >= CONVERGE_HOLD_US
+        j = self.joints
+        z4 = np.zeros(4)
+        state = VehicleState(
+            timestamp_us=now_us, timestamp_sample_us=ekf.t_us,
+            p_N=np.array(ekf.p), v_N=np.array(ekf.v), q_NB=np.array(ekf.q),
+            w_B=np.array(ekf.w_B), a_N=np.array(ekf.a_N),
+            phi=j.phi.copy() if j else z4, psi=j.psi.copy() if j else z4,
+            phi_rate=j.phi_rate.copy() if j else z4, psi_rate=j.psi_rate.copy() if j else z4,
+            attitude_valid=att_ok, velocity_valid=vel_ok, position_valid=pos_ok)
+        status = EstimatorStatus(
+            timestamp_us=now_us, converged=converged, attitude_valid=att_ok, velocity_valid=vel_ok,
+            position_valid=pos_ok, height_valid=hgt_ok, pos_horiz_std_m=eph, pos_vert_std_m=epv,
+            vel_std_m_s=evh, vel_test_ratio=self.ratio["vel"], pos_test_ratio=self.ratio["pos"],
+            hgt_test_ratio=self.ratio["hgt"], mag_test_ratio=self.ratio["mag"],
+            gyro_bias_B=np.array(ekf.bg), accel_bias_B=np.array(ekf.ba),
+            rejected_count=self.rejected_count, gps_fix=fix)
+        return state, status
+
+
+def _order(s) -> tuple[int, int]:
+    # IMU first at equal sample times, so a measurement sees the state at its own time
+    return (s.timestamp_sample_us, 0 if type(s) is SensorImu else 1)
+
+
+def _finite(*xs: float) -> bool:
+    return all(math.isfinite(x) for x in xs)

@@ -1,0 +1,338 @@
+"""Error-state inertial EKF core: nominal state + 16-state error covariance on filterpy.
+
+Nominal state: p_N, v_N, q_NB, gyro bias b_g (body), accel bias b_a (body), baro offset b_h.
+Error state (index):  0-2 dp, 3-5 dv, 6-8 dtheta (NED frame: q_true = exp(dtheta) * q),
+9-11 db_g, 12-14 db_a, 15 db_h. The attitude error lives in the world frame so that a heading
+error is the same vector over time, which makes delayed fusion from the state buffer exact
+in attitude.
+
+filterpy's `KalmanFilter` holds the error covariance (kf.P) and does every measurement update
+(Joseph form) with kf.x as the error state: kf.x is zero before an update, the innovation is
+passed as z, and the resulting kf.x is injected into the nominal state and zeroed again
+(multiplicative quaternion reset, with the reset Jacobian applied to P). The IMU predict is
+hand-written: the nominal propagation is non-linear and the covariance predict must be cheap.
+
+Delayed measurements: every predicted nominal state is kept in a short ring buffer. A
+measurement taken at t_s gets its innovation and Jacobian from the buffered state at t_s; the
+correction is applied to the current state and to every buffered state newer than t_s.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+
+from flightstack.lib.rotation import quat_to_dcm
+
+N_STATES = 16
+IP, IV, ITH, IBG, IBA, IBH = 0, 3, 6, 9, 12, 15
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class EkfNoise:
+    """Filter tuning (PX4 ekf2 units: per-sample standard deviations at the IMU rate)."""
+
+    gyro_noise: float = 0.015  # rad/s
+    accel_noise: float = 0.35  # m/s^2
+    gyro_bias_noise: float = 0.001  # rad/s^2
+    accel_bias_noise: float = 0.003  # m/s^3
+    baro_offset_noise: float = 0.08  # m/s (a 0.005 m/sqrt(s) walk at 250 Hz)
+    gyro_bias_limit: float = 0.3  # rad/s
+    accel_bias_limit: float = 0.4  # m/s^2
+    imu_dt_nominal: float = 0.004  # s
+
+
+@dataclass
+class FusionResult:
+    accepted: bool
+    test_ratio: float  # max over components of y_i^2 / (gate^2 S_ii); > 1 rejected
+    innovation: np.ndarray
+
+
+class InertialEkf:
+    """The filter itself: predict with IMU samples, fuse measurements at their sample time."""
+
+    BUFFER_LEN = 128  # 0.5 s at 250 Hz: covers GPS latency with margin
+
+    def __init__(self, noise: EkfNoise = EkfNoise()):
+        self.noise = noise
+        self.kf = KalmanFilter(dim_x=N_STATES, dim_z=1)
+        self._F = np.eye(N_STATES)
+        self._I = np.eye(N_STATES)
+        self._set_noise(noise)
+        self.t_us = 0
+        self.p = [0.0, 0.0, 0.0]
+        self.v = [0.0, 0.0, 0.0]
+        self.q = [1.0, 0.0, 0.0, 0.0]
+        self.bg = [0.0, 0.0, 0.0]
+        self.ba = [0.0, 0.0, 0.0]
+        self.bh = 0.0
+        self.w_B = [0.0, 0.0, 0.0]  # bias-corrected rate of the last sample
+        self.a_N = [0.0, 0.0, 0.0]  # kinematic acceleration of the last sample
+        self._buf = np.zeros((self.BUFFER_LEN, 11))  # t_us, p, v, q
+        self._buf[:, 0] = -1e18
+        self._head = 0
+        self._n_predict = 0
+        self.repairs = 0  # covariance repairs (should stay 0)
+
+    # ---- set-up -----------------------------------------------------------------------------
+    def _set_noise(self, n: EkfNoise) -> None:
+        dt = n.imu_dt_nominal
+        self._dt0 = dt
+        q = np.zeros(N_STATES)
+        q[IP:IP + 3] = 1e-12  # keeps P strictly positive definite
+        q[IV:IV + 3] = (n.accel_noise * dt) ** 2
+        q[ITH:ITH + 3] = (n.gyro_noise * dt) ** 2
+        q[IBG:IBG + 3] = (n.gyro_bias_noise * dt) ** 2
+        q[IBA:IBA + 3] = (n.accel_bias_noise * dt) ** 2
+        q[IBH] = (n.baro_offset_noise * dt) ** 2
+        self._Q0 = np.diag(q)
+        self.kf.Q = self._Q0.copy()
+        self._F[IP:IP + 3, IV:IV + 3] = np.eye(3) * dt
+        self._F_dt = dt
+        # flat indices of the time-varying blocks of F: dv/dtheta, dv/dba, dtheta/dbg
+        r = np.arange(3)
+        rows = np.repeat(r, 3)
+        cols = np.tile(r, 3)
+        self._idx_vth = (IV + rows) * N_STATES + ITH + cols
+        self._idx_vba = (IV + rows) * N_STATES + IBA + cols
+        self._idx_thbg = (ITH + rows) * N_STATES + IBG + cols
+        self._idx_F = np.concatenate([self._idx_vth, self._idx_vba, self._idx_thbg])
+
+    def set_noise(self, noise: EkfNoise) -> None:
+        self.noise = noise
+        self._set_noise(noise)
+
+    def initialise(self, t_us: int, p, v, q, bg, ba, bh: float, P_diag: np.ndarray) -> None:
+        self.t_us = int(t_us)
+        self.p = [float(x) for x in p]
+        self.v = [float(x) for x in v]
+        qn = np.asarray(q, float) / np.linalg.norm(q)
+        self.q = [float(x) for x in qn]
+        self.bg = [float(x) for x in bg]
+        self.ba = [float(x) for x in ba]
+        self.bh = float(bh)
+        self.kf.x = np.zeros((N_STATES, 1))
+        self.kf.P = np.diag(np.asarray(P_diag, float))
+        self._buf[:, 0] = -1e18
+        self._push()
+
+    @property
+    def P(self) -> np.ndarray:
+        return self.kf.P
+
+    # ---- prediction -------------------------------------------------------------------------
+    def predict(self, t_us: int, accel_B, gyro_B) -> None:
+        """Propagate the nominal state and the error covariance to t_us with one IMU sample."""
+        dt = (t_us - self.t_us) * 1e-6
+        self.t_us = t_us
+        if dt <= 0.0:
+            return
+        if dt > 0.1:
+            dt = 0.1  # a long IMU gap: hold the sample, do not integrate seconds of it
+        bg, ba = self.bg, self.ba
+        wx, wy, wz = gyro_B[0] - bg[0], gyro_B[1] - bg[1], gyro_B[2] - bg[2]
+        ax, ay, az = accel_B[0] - ba[0], accel_B[1] - ba[1], accel_B[2] - ba[2]
+        self.w_B = [wx, wy, wz]
+        # q <- q * exp(w dt)
+        rx, ry, rz = wx * dt, wy * dt, wz * dt
+        ang = math.sqrt(rx * rx + ry * ry + rz * rz)
+        if ang > 1e-9:
+            s = math.sin(0.5 * ang) / ang
+            dw, dx, dy, dz = math.cos(0.5 * ang), rx * s, ry * s, rz * s
+        else:
+            dw, dx, dy, dz = 1.0, 0.5 * rx, 0.5 * ry, 0.5 * rz
+        qw, qx, qy, qz = self.q
+        nw = qw * dw - qx * dx - qy * dy - qz * dz
+        nx = qw * dx + qx * dw + qy * dz - qz * dy
+        ny = qw * dy - qx * dz + qy * dw + qz * dx
+        nz = qw * dz + qx * dy - qy * dx + qz * dw
+        inv = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+        qw, qx, qy, qz = nw * inv, nx * inv, ny * inv, nz * inv
+        self.q = [qw, qx, qy, qz]
+        # R_NB of the new attitude
+        r00 = 1 - 2 * (qy * qy + qz * qz); r01 = 2 * (qx * qy - qw * qz); r02 = 2 * (qx * qz + qw * qy)
+        r10 = 2 * (qx * qy + qw * qz); r11 = 1 - 2 * (qx * qx + qz * qz); r12 = 2 * (qy * qz - qw * qx)
+        r20 = 2 * (qx * qz - qw * qy); r21 = 2 * (qy * qz + qw * qx); r22 = 1 - 2 * (qx * qx + qy * qy)
+        # specific force rotated at mid-interval: R_mid a = R_new (a - 0.5 (w dt) x a)
+        mx = ax - 0.5 * (ry * az - rz * ay)
+        my = ay - 0.5 * (rz * ax - rx * az)
+        mz = az - 0.5 * (rx * ay - ry * ax)
+        fx = r00 * mx + r01 * my + r02 * mz
+        fy = r10 * mx + r11 * my + r12 * mz
+        fz = r20 * mx + r21 * my + r22 * mz
+        anx, any_, anz = fx, fy, fz + GRAVITY
+        self.a_N = [anx, any_, anz]
+        p, v = self.p, self.v
+        h = 0.5 * dt * dt
+        self.p = [p[0] + v[0] * dt + anx * h, p[1] + v[1] * dt + any_ * h, p[2] + v[2] * dt + anz * h]
+        self.v = [v[0] + anx * dt, v[1] + any_ * dt, v[2] + anz * dt]
+
+        # error-state transition F = I + A dt (NED attitude error)
+        F = self._F
+        if dt != self._F_dt:
+            F[0, 3] = F[1, 4] = F[2, 5] = dt
+            self._F_dt = dt
+        F.flat[self._idx_F] = (
+            0.0, fz * dt, -fy * dt, -fz * dt, 0.0, fx * dt, fy * dt, -fx * dt, 0.0,  # -[f]x dt
+            -r00 * dt, -r01 * dt, -r02 * dt, -r10 * dt, -r11 * dt, -r12 * dt, -r20 * dt, -r21 * dt, -r22 * dt,
+            -r00 * dt, -r01 * dt, -r02 * dt, -r10 * dt, -r11 * dt, -r12 * dt, -r20 * dt, -r21 * dt, -r22 * dt,
+        )
+        kf = self.kf
+        if dt == self._dt0:
+            kf.P = F @ kf.P @ F.T + self._Q0
+        else:
+            kf.P = F @ kf.P @ F.T + self._Q0 * (dt / self._dt0) ** 2
+        self._n_predict += 1
+        if self._n_predict % 50 == 0:
+            self.condition()
+        self._push()
+
+    def _push(self) -> None:
+        self._head = (self._head + 1) % self.BUFFER_LEN
+        self._buf[self._head] = (self.t_us, *self.p, *self.v, *self.q)
+
+    # ---- buffered states --------------------------------------------------------------------
+    def state_at(self, t_us: int):
+        """(p, v, q) of the buffered nominal state nearest to t_us, or None if too old."""
+        if t_us >= self.t_us:
+            return np.array(self.p), np.array(self.v), np.array(self.q)
+        t = self._buf[:, 0]
+        older = t <= t_us
+        if not older.any():
+            return None
+        i = int(np.argmax(np.where(older, t, -np.inf)))  # newest row at or before t_us
+        j = (i + 1) % self.BUFFER_LEN
+        row = self._buf[i]
+        if j != (self._head + 1) % self.BUFFER_LEN and self._buf[j, 0] > t_us:
+            nxt = self._buf[j]
+            a = (t_us - row[0]) / (nxt[0] - row[0])
+            pv = row[1:7] * (1 - a) + nxt[1:7] * a
+            q = row[7:11] * (1 - a) + nxt[7:11] * a
+            if np.dot(row[7:11], nxt[7:11]) < 0:
+                q = row[7:11] * (1 - a) - nxt[7:11] * a
+            return pv[:3], pv[3:], q / np.linalg.norm(q)
+        return row[1:4].copy(), row[4:7].copy(), row[7:11].copy()
+
+    # ---- measurement update -----------------------------------------------------------------
+    def innovation_variance(self, H: np.ndarray, R: np.ndarray) -> np.ndarray:
+        return H @ self.kf.P @ H.T + R
+
+    def fuse(self, t_sample_us: int, y: np.ndarray, H: np.ndarray, R: np.ndarray, gate: float,
+             force: bool = False) -> FusionResult:
+        """Gate and fuse innovation y = z - h(x(t_sample)) with Jacobian H (rows of 16)."""
+        S = self.innovation_variance(H, R)
+        ratios = y * y / (gate * gate * np.diag(S))
+        ratio = float(ratios.max())
+        if not (ratio <= 1.0 or force):
+            return FusionResult(False, ratio, y)
+        kf = self.kf
+        kf.x = np.zeros((N_STATES, 1))
+        kf.update(y.reshape(-1, 1), R=R, H=H)  # Joseph-form update of kf.P
+        self._inject(kf.x[:, 0], t_sample_us)
+        kf.x[:] = 0.0
+        return FusionResult(True, ratio, y)
+
+    def _inject(self, dx: np.ndarray, t_sample_us: int) -> None:
+        if not np.all(np.isfinite(dx)):
+            self.repairs += 1
+            return
+        dp, dv, dth = dx[IP:IP + 3], dx[IV:IV + 3], dx[ITH:ITH + 3]
+        dq = np.array([1.0, 0.5 * dth[0], 0.5 * dth[1], 0.5 * dth[2]])
+        dq /= np.linalg.norm(dq)
+        L = _left_matrix(dq)
+        self.p = [a + b for a, b in zip(self.p, dp.tolist())]
+        self.v = [a + b for a, b in zip(self.v, dv.tolist())]
+        q = L @ np.array(self.q)
+        q /= np.linalg.norm(q)
+        self.q = q.tolist()
+        lim_g, lim_a = self.noise.gyro_bias_limit, self.noise.accel_bias_limit
+        self.bg = [min(lim_g, max(-lim_g, a + b)) for a, b in zip(self.bg, dx[IBG:IBG + 3].tolist())]
+        self.ba = [min(lim_a, max(-lim_a, a + b)) for a, b in zip(self.ba, dx[IBA:IBA + 3].tolist())]
+        self.bh += float(dx[IBH])
+        # the same correction for every buffered state newer than the measurement
+        newer = self._buf[:, 0] >= t_sample_us
+        if newer.any():
+            b = self._buf[newer]
+            b[:, 1:4] += dp
+            b[:, 4:7] += dv
+            qs = b[:, 7:11] @ L.T
+            b[:, 7:11] = qs / np.linalg.norm(qs, axis=1, keepdims=True)
+            self._buf[newer] = b
+        # reset Jacobian of the multiplicative attitude error (NED frame): G = I + [dth/2]x
+        G = np.eye(3) + 0.5 * _skew(dth)
+        P = self.kf.P
+        P[ITH:ITH + 3, :] = G @ P[ITH:ITH + 3, :]
+        P[:, ITH:ITH + 3] = P[:, ITH:ITH + 3] @ G.T
+        self.kf.P = 0.5 * (P + P.T)
+
+    # ---- resets -----------------------------------------------------------------------------
+    def reset_position(self, p_N: np.ndarray, var: np.ndarray, idx=(0, 1, 2)) -> None:
+        """Jump position components to a measurement; decorrelate them (PX4 resetHorizontalPosition)."""
+        shift = np.zeros(3)
+        for i in idx:
+            shift[i] = float(p_N[i]) - self.p[i]
+            self.p[i] = float(p_N[i])
+        self._buf[:, 1:4] += shift
+        self._reset_block([IP + i for i in idx], var)
+
+    def reset_velocity(self, v_N: np.ndarray, var: np.ndarray) -> None:
+        shift = np.asarray(v_N, float) - np.array(self.v)
+        self.v = [float(x) for x in v_N]
+        self._buf[:, 4:7] += shift
+        self._reset_block([IV, IV + 1, IV + 2], var)
+
+    def _reset_block(self, rows, var) -> None:
+        P = self.kf.P
+        P[rows, :] = 0.0
+        P[:, rows] = 0.0
+        P[rows, rows] = var
+        self.kf.P = P
+
+    # ---- numerical hygiene ------------------------------------------------------------------
+    VAR_MAX = np.array([1e6] * 3 + [1e4] * 3 + [1.0] * 3 + [0.1] * 3 + [1.0] * 3 + [1e4])
+    VAR_MIN = np.array([1e-10] * 3 + [1e-10] * 3 + [1e-12] * 3 + [1e-14] * 3 + [1e-12] * 3 + [1e-10])
+
+    def condition(self) -> None:
+        """Symmetrise, bound the variances, and repair P if it ever stops being finite PD."""
+        P = self.kf.P
+        P = 0.5 * (P + P.T)
+        d = np.diag(P)
+        if not np.all(np.isfinite(P)) or np.any(d <= 0.0):
+            self.repairs += 1
+            P = np.diag(np.clip(np.where(np.isfinite(d) & (d > 0), d, self.VAR_MAX), self.VAR_MIN, self.VAR_MAX))
+        elif np.any(d > self.VAR_MAX) or np.any(d < self.VAR_MIN):
+            # scale rows/cols so the variance sits on its bound, keeping correlations
+            s = np.sqrt(np.clip(d, self.VAR_MIN, self.VAR_MAX) / d)
+            P = P * s[:, None] * s[None, :]
+        self.kf.P = P
+
+    def check_positive_definite(self) -> bool:
+        """Cholesky test (a few microseconds); repairs P with a diagonal reset if it fails."""
+        try:
+            np.linalg.cholesky(self.kf.P)
+            return True
+        except np.linalg.LinAlgError:
+            self.repairs += 1
+            d = np.clip(np.abs(np.diag(self.kf.P)), self.VAR_MIN, self.VAR_MAX)
+            self.kf.P = np.diag(d)
+            return False
+
+    def nominal_finite(self) -> bool:
+        return all(math.isfinite(x) for x in (*self.p, *self.v, *self.q, *self.bg, *self.ba, self.bh))
+
+    def R_NB(self) -> np.ndarray:
+        return quat_to_dcm(np.array(self.q))
+
+
+def _skew(v) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _left_matrix(a: np.ndarray) -> np.ndarray:
+    """L(a) with a * b = L(a) @ b (w-first quaternions)."""
+    w, x, y, z = a
+    return np.array([[w, -x, -y, -z], [x, w, -z, y], [y, z, w, -x], [z, -y, x, w]])
