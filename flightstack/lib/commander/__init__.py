@@ -1,0 +1,1 @@
+"""Commander: arming, modes, failsafes, land detector, command handling (pure state machines)."""

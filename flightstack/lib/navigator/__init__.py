@@ -1,0 +1,1 @@
+"""Navigator: mission validation, storage, execution, RTL/takeoff/land/loiter, geofence."""

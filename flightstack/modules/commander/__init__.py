@@ -1,0 +1,3 @@
+from flightstack.modules.commander.module import CommanderModule
+
+__all__ = ["CommanderModule"]
