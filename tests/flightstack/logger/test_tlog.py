@@ -48,6 +48,12 @@ def _free_udp_port():
         return s.getsockname()[1]
 
 
+def _count_texts(path):
+    if not path.exists():
+        return 0
+    return sum(m.get_type() == "STATUSTEXT" for _, m in read_tlog(str(path)))
+
+
 def test_reads_a_tlog_recorded_by_mavproxy(tmp_path):
     mavproxy = os.path.join(os.path.dirname(sys.executable), "mavproxy.py")
     if not os.path.exists(mavproxy):
@@ -74,7 +80,9 @@ def test_reads_a_tlog_recorded_by_mavproxy(tmp_path):
             if heard_gcs and k >= 30:
                 break
             time.sleep(0.05)
-        time.sleep(1.5)  # MAVProxy's log writer flushes about once a second
+        deadline = time.monotonic() + 15  # MAVProxy's log writer flushes in its own time
+        while time.monotonic() < deadline and _count_texts(path) < 20:
+            time.sleep(0.3)
     finally:
         sock.close()
         proc.terminate()
@@ -90,7 +98,8 @@ def test_reads_a_tlog_recorded_by_mavproxy(tmp_path):
     texts = [m.text for m in ours if m.get_type() == "STATUSTEXT"]
     first = int(texts[0].split()[1])  # MAVProxy needs a moment before it listens
     assert len(texts) >= 20 and texts == [f"hello {first + i}" for i in range(len(texts))]
-    assert theirs and all(m.get_type() == "HEARTBEAT" and m._link == 3 for m in theirs)  # sent by MAVProxy
+    # what MAVProxy sent (its GCS heartbeats, a stream request) is marked link 3
+    assert "HEARTBEAT" in {m.get_type() for m in theirs} and all(m._link == 3 for m in theirs)
     times = [ts for ts, _ in msgs]
     assert all(b - a > -10_000 for a, b in zip(times, times[1:]))  # in order (two writer threads)
     assert abs(times[0] / 1e6 - t_start) < 30  # wall-clock microseconds
