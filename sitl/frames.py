@@ -23,6 +23,10 @@ def vec_w_to_n(v) -> np.ndarray:
     return np.array([v[0], -v[1], -v[2]], dtype=float)
 
 
+def vec_w_to_n_list(v) -> list[float]:
+    return [v[0], -v[1], -v[2]]
+
+
 vec_n_to_w = vec_w_to_n  # the flip is its own inverse
 vec_flu_to_frd = vec_w_to_n
 vec_frd_to_flu = vec_w_to_n
@@ -30,7 +34,10 @@ vec_frd_to_flu = vec_w_to_n
 
 def quat_wb_xyzw_to_nb(q_xyzw) -> np.ndarray:
     """pybullet base orientation (x, y, z, w), body FLU -> world NWU, as q_NB (w first)."""
-    return quat_multiply(quat_multiply(_Q_F, quat_xyzw_to_wxyz(q_xyzw)), _Q_F_INV)
+    q = quat_xyzw_to_wxyz(q_xyzw)  # = q_F q q_F^-1 written out (per-step path)
+    q[2] = -q[2]
+    q[3] = -q[3]
+    return q
 
 
 def quat_nb_to_wb_xyzw(q_NB) -> tuple[float, float, float, float]:
@@ -61,3 +68,11 @@ def rotate_inv_t_xyzw(q, v) -> tuple[float, float, float]:
     """R(q)^T v."""
     x, y, z, w = q
     return rotate_t_xyzw((-x, -y, -z, w), v)
+
+
+def base_state_w_to_n(pos, q_xyzw, v, w) -> list[float]:
+    """pybullet base pose and world-frame velocities -> floats
+    [p_N (3), v_N (3), q_NB (4, w first), w_B FRD (3)] for the plant's per-step path."""
+    qx, qy, qz, qw = q_xyzw
+    wx, wy, wz = rotate_inv_t_xyzw(q_xyzw, w)  # body FLU
+    return [pos[0], -pos[1], -pos[2], v[0], -v[1], -v[2], qw, qx, -qy, -qz, wx, -wy, -wz]

@@ -70,6 +70,9 @@ class Plant:
 
         p = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         self._p = p
+        # The per-step path calls pybullet directly with the client id: BulletClient's
+        # attribute wrapper costs ~2 us per call.
+        self._cid = p._client
         p.setGravity(0, 0, -model.g)
         p.setTimeStep(self.dt_s)
         p.setPhysicsEngineParameter(numSubSteps=0, deterministicOverlappingPairs=1)
@@ -106,7 +109,12 @@ class Plant:
         self._forces = [model.joint_torque_max_Nm] * self._nj
         self._kp = [JOINT_KP] * self._nj
         self._kd = [JOINT_KD] * self._nj
-        self._wind_dirty = False
+        # Highest point of any collision shape above the base origin: contacts are only
+        # possible (and looked up) below it.
+        reach_rotor = math.hypot(model.hip_x_m, model.hip_y_m) + model.leg_length_m + \
+            model.rotor_radius_m + model.rotor_thickness_m
+        self._contact_height = max(reach_rotor, 0.5 * math.hypot(*model.body_size_m)) + 0.05
+        self._zeros_psi = [] if self.full else [0.0] * 4
         self.reset()
 
     # ---- set-up -------------------------------------------------------------------------
@@ -140,6 +148,7 @@ class Plant:
         self._v_prev_W = v_W
         self._steps = 0
         self._truth_cache = None
+        self._state_cache = None
         self._send_joint_targets()
 
     def _lowest_point_W(self) -> float:
@@ -208,6 +217,8 @@ class Plant:
         dt, jmin, jmax, two_a = self.dt_s, self._jmin, self._jmax, 2.0 * self._acc_max
         ref, rate, acc = self._ref, self._ref_rate, self._acc
         n = 8 if self.full else 4
+        if not any(acc) and not any(rate):
+            return False  # at rest: nothing to integrate
         for k in range(n):
             x = ref[k]
             w = rate[k] + acc[k] * dt
@@ -232,46 +243,58 @@ class Plant:
             rate[k] = w
         if not self.full:
             self._enforce_pairs(ref, rate)
+        return True
 
     def _send_joint_targets(self) -> None:
         n = self._nj
-        self._p.setJointMotorControlArray(
-            self.robot, self.joint_idx, pybullet.POSITION_CONTROL,
+        pybullet.setJointMotorControlArray(
+            self.robot, self.joint_idx, pybullet.POSITION_CONTROL, physicsClientId=self._cid,
             targetPositions=self._ref_start[:n], targetVelocities=self._ref_rate[:n],
             forces=self._forces, positionGains=self._kp, velocityGains=self._kd)
+        # pybullet keeps motor targets: at rest they need not be sent again.
+        self._targets_static = not any(self._ref_rate)
 
     def step(self) -> None:
-        p, robot = self._p, self.robot
-        alpha, eff, T, Tc = self._alpha, self._eff, self._T, self._T_cmd
+        pb, cid, robot = pybullet, self._cid, self.robot
+        alpha, eff, T, Tc, kT = self._alpha, self._eff, self._T, self._T_cmd, self._kT
         WORLD = pybullet.WORLD_FRAME
-        states = p.getLinkStates(robot, self.rotor_idx, computeForwardKinematics=1)
+        states = pb.getLinkStates(robot, self.rotor_idx, 1, physicsClientId=cid)
+        if self._state_cache is None:
+            self._state_cache = (pb.getBasePositionAndOrientation(robot, physicsClientId=cid)
+                                 + pb.getBaseVelocity(robot, physicsClientId=cid))
+        pos, _, v, w = self._state_cache
+        g = -self._gamma
+        # The rotors' reaction moments are pure couples: on the servo-held legs they reach
+        # the base unchanged, so they go into the one base torque with the damping.
+        mx, my, mz = g * w[0], g * w[1], g * w[2]
         for i in range(4):
             T[i] += alpha * (Tc[i] - T[i])
             Ti = T[i] * eff[i]
             if Ti > 0.0:
                 st = states[i]
                 nx, ny, nz = frames.z_axis_xyzw(st[1])
-                p.applyExternalForce(robot, self.rotor_idx[i], (Ti * nx, Ti * ny, Ti * nz), st[0], WORLD)
-                m = self._kT[i] * Ti
-                p.applyExternalTorque(robot, self.rotor_idx[i], (m * nx, m * ny, m * nz), WORLD)
-        v, w = p.getBaseVelocity(robot)
-        g = -self._gamma
-        p.applyExternalTorque(robot, -1, (g * w[0], g * w[1], g * w[2]), WORLD)
+                pb.applyExternalForce(robot, self.rotor_idx[i], (Ti * nx, Ti * ny, Ti * nz), st[0], WORLD,
+                                      physicsClientId=cid)
+                m = kT[i] * Ti
+                mx += m * nx
+                my += m * ny
+                mz += m * nz
+        pb.applyExternalTorque(robot, -1, (mx, my, mz), WORLD, physicsClientId=cid)
         if self.drag_coeff > 0.0:
             wx, wy, wz = self._wind_W
             rx, ry, rz = v[0] - wx, v[1] - wy, v[2] - wz
             c = -self.drag_coeff * math.sqrt(rx * rx + ry * ry + rz * rz)
-            pos, _ = p.getBasePositionAndOrientation(robot)
-            p.applyExternalForce(robot, -1, (c * rx, c * ry, c * rz), pos, WORLD)
+            pb.applyExternalForce(robot, -1, (c * rx, c * ry, c * rz), pos, WORLD, physicsClientId=cid)
         # pybullet's motor reaches p_target + v_target*dt at the end of the step, so the
         # position target is the reference at the start of the step.
         self._ref_start[:] = self._ref
-        self._integrate_joints()
-        self._send_joint_targets()
-        p.stepSimulation()
+        if self._integrate_joints() or not self._targets_static:
+            self._send_joint_targets()
+        pb.stepSimulation(physicsClientId=cid)
         self._v_prev_W = v
         self._steps += 1
         self._truth_cache = None
+        self._state_cache = None
 
     @property
     def time_us(self) -> int:
@@ -279,36 +302,31 @@ class Plant:
 
     # ---- outputs ------------------------------------------------------------------------
     def truth(self) -> GroundTruth:
+        """Ground truth at time_us (cached until the next step)."""
         if self._truth_cache is not None:
             return self._truth_cache
-        p, robot = self._p, self.robot
-        pos, q_W = p.getBasePositionAndOrientation(robot)
-        v, w = p.getBaseVelocity(robot)
+        pb, cid, robot = pybullet, self._cid, self.robot
+        pos, q_W = pb.getBasePositionAndOrientation(robot, physicsClientId=cid)
+        v, w = pb.getBaseVelocity(robot, physicsClientId=cid)
+        self._state_cache = (pos, q_W, v, w)
         inv_dt = 1.0 / self.dt_s
         vp = self._v_prev_W
-        a_W = ((v[0] - vp[0]) * inv_dt, (v[1] - vp[1]) * inv_dt, (v[2] - vp[2]) * inv_dt)
-        w_body_flu = frames.rotate_inv_t_xyzw(q_W, w)
-        js = p.getJointStates(robot, self.joint_idx)
-        ang = np.array([s[0] for s in js])
-        rates = np.array([s[1] for s in js])
-        if self.full:
-            phi, psi, phi_rate, psi_rate = ang[:4], ang[4:], rates[:4], rates[4:]
-        else:
-            phi, phi_rate = ang, rates
-            psi, psi_rate = np.zeros(4), np.zeros(4)
-        eff = np.array(self._eff)
+        js = pb.getJointStates(robot, self.joint_idx, physicsClientId=cid)
+        T, eff = self._T, self._eff
+        # One allocation, sliced into the fields.
+        a = np.array(frames.base_state_w_to_n(pos, q_W, v, w)
+                     + frames.vec_w_to_n_list(((v[0] - vp[0]) * inv_dt, (v[1] - vp[1]) * inv_dt,
+                                               (v[2] - vp[2]) * inv_dt))
+                     + [s[0] for s in js] + self._zeros_psi + [s[1] for s in js] + self._zeros_psi
+                     + [T[0] * eff[0], T[1] * eff[1], T[2] * eff[2], T[3] * eff[3]] + eff)
         self._truth_cache = GroundTruth(
-            timestamp_us=self.time_us,
-            p_N=frames.vec_w_to_n(pos), v_N=frames.vec_w_to_n(v),
-            q_NB=frames.quat_wb_xyzw_to_nb(q_W), w_B=frames.vec_flu_to_frd(w_body_flu),
-            a_N=frames.vec_w_to_n(a_W),
-            phi=phi, psi=psi, phi_rate=phi_rate, psi_rate=psi_rate,
-            T=np.array(self._T) * eff, effectiveness=eff,
-            in_contact=self.in_contact())
+            self._steps * self.dt_us, a[0:3], a[3:6], a[6:10], a[10:13], a[13:16],
+            a[16:20], a[20:24], a[24:28], a[28:32], a[32:36], a[36:40],
+            pos[2] < self._contact_height and self.in_contact())
         return self._truth_cache
 
     def in_contact(self) -> bool:
-        return len(self._p.getContactPoints(self.robot, self.plane)) > 0
+        return len(pybullet.getContactPoints(self.robot, self.plane, physicsClientId=self._cid)) > 0
 
     def joint_reference(self) -> tuple[np.ndarray, np.ndarray]:
         """The servo reference (angles [8] = phi then psi, rates [8])."""

@@ -16,7 +16,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from flightstack.lib.geo import LocalProjection
-from flightstack.lib.rotation import quat_to_dcm
 from flightstack.topics import GroundTruth, JointEncoders, SensorBaro, SensorGps, SensorImu, SensorMag
 
 SENSORS = ("imu", "gps", "baro", "mag", "encoders")
@@ -97,6 +96,11 @@ class SensorSuite:
         self._mag_N = np.asarray(c.mag_field_N, dtype=float)
         self._g_N = np.array([0.0, 0.0, c.g])
         self._next_due = 0
+        # Noise std vectors: IMU [accel white, gyro white, gyro walk, accel walk] (walk per
+        # sqrt(s)); encoders [angles, rates].
+        self._imu_sigma = s * np.array([c.accel_noise_m_s2] * 3 + [c.gyro_noise_rad_s] * 3
+                                       + [c.gyro_bias_rw_rad_s] * 3 + [c.accel_bias_rw_m_s2] * 3)
+        self._enc_sigma = s * np.array([c.encoder_noise_rad] * 8 + [c.encoder_rate_noise_rad_s] * 8)
 
     # ---- failures -----------------------------------------------------------------------
     def set_failed(self, sensor: str, failed: bool = True) -> None:
@@ -160,19 +164,20 @@ class SensorSuite:
     def _measure(self, name: str, now_us: int, t: GroundTruth):
         c, s, r = self.config, self.config.scale, self.rng
         if name == "imu":
-            sq = self._walk(name, now_us) * s
-            n = r.standard_normal(12)
-            self.gyro_bias_B = self.gyro_bias_B + n[6:9] * (c.gyro_bias_rw_rad_s * sq)
-            self.accel_bias_B = self.accel_bias_B + n[9:12] * (c.accel_bias_rw_m_s2 * sq)
-            R_T = quat_to_dcm(t.q_NB).T
-            accel = R_T @ (t.a_N - self._g_N) + self.accel_bias_B + n[0:3] * (c.accel_noise_m_s2 * s)
-            gyro = t.w_B + self.gyro_bias_B + n[3:6] * (c.gyro_noise_rad_s * s)
-            return SensorImu(now_us, now_us, accel, gyro)
+            sq = self._walk(name, now_us)
+            n = r.standard_normal(12) * self._imu_sigma
+            if sq:
+                self.gyro_bias_B += n[6:9] * sq
+                self.accel_bias_B += n[9:12] * sq
+            ax, ay, az = t.a_N.tolist()
+            accel = np.array(_rotate_inv(t.q_NB.tolist(), (ax, ay, az - c.g)))
+            accel += self.accel_bias_B
+            accel += n[0:3]
+            return SensorImu(now_us, now_us, accel, t.w_B + self.gyro_bias_B + n[3:6])
         if name == "encoders":
-            n = r.standard_normal(16)
-            en, rn = c.encoder_noise_rad * s, c.encoder_rate_noise_rad_s * s
-            return JointEncoders(now_us, now_us, t.phi + n[0:4] * en, t.psi + n[4:8] * en,
-                                 t.phi_rate + n[8:12] * rn, t.psi_rate + n[12:16] * rn)
+            x = np.concatenate((t.phi, t.psi, t.phi_rate, t.psi_rate))
+            x += r.standard_normal(16) * self._enc_sigma
+            return JointEncoders(now_us, now_us, x[0:4], x[4:8], x[8:12], x[12:16])
         if name == "baro":
             sq = self._walk(name, now_us) * s
             n = r.standard_normal(2)
@@ -181,7 +186,7 @@ class SensorSuite:
             return SensorBaro(now_us, now_us, alt, pressure_pa(alt), 15.0 - 0.0065 * alt)
         if name == "mag":
             n = r.standard_normal(3)
-            mag = quat_to_dcm(t.q_NB).T @ self._mag_N + n * (c.mag_noise_gauss * s)
+            mag = np.array(_rotate_inv(t.q_NB.tolist(), c.mag_field_N)) + n * (c.mag_noise_gauss * s)
             return SensorMag(now_us, now_us, mag)
         # gps
         n = r.standard_normal(6)
@@ -194,6 +199,17 @@ class SensorSuite:
         vel = t.v_N + n[3:6] * (c.gps_vel_noise_m_s * s)
         return SensorGps(now_us, now_us, lat, lon, alt, vel, 3, max(h, 0.01), max(v, 0.01),
                          c.gps_satellites)
+
+
+def _rotate_inv(q, v) -> tuple[float, float, float]:
+    """R(q)^T v for q = (w, x, y, z) (world -> body), in plain floats."""
+    w, x, y, z = q
+    x, y, z = -x, -y, -z
+    vx, vy, vz = v
+    cx, cy, cz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
+    return (vx + 2.0 * (w * cx + y * cz - z * cy),
+            vy + 2.0 * (w * cy + z * cx - x * cz),
+            vz + 2.0 * (w * cz + x * cy - y * cx))
 
 
 def _with_delivery(msg, deliver_us: int):
