@@ -68,7 +68,7 @@ def replay_folder(folder: str, out_dir: str | None) -> dict:
     rec = FlightRecorder()
     sim.bus.taps.append(rec)
     sim.runner.edge = JournalInjector(sim, entries)
-    sim.runner.edge_period_us = 0  # every tick: inputs land at their exact microsecond
+    sim.runner.edge_period_us = 1  # every tick: inputs land at their exact microsecond
     sim.run_for((meta["end_us"] - sim.now_us) * 1e-6)
     sim.close()
     if out_dir:
