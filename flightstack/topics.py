@@ -154,6 +154,9 @@ class NmpcPlan:
     cost: float = 0.0
     iterations: int = 0
     failed_count: int = 0
+    # Rotor effectiveness the plan assumed (its model delivers eta * T); the mixer demands the
+    # wrench B @ (eta * T). Ones when the NMPC ignores failures.
+    eta: np.ndarray = field(default_factory=lambda: np.ones(4))
 
 
 @dataclass(frozen=True)
