@@ -62,7 +62,8 @@ def test_reads_a_tlog_recorded_by_mavproxy(tmp_path):
     path = tmp_path / "mavproxy.tlog"
     proc = subprocess.Popen(
         [sys.executable, mavproxy, f"--master=udpin:127.0.0.1:{port}", f"--logfile={path}",
-         f"--state-basedir={tmp_path}", "--non-interactive", "--daemon", "--default-modules="],
+         f"--state-basedir={tmp_path}", "--non-interactive", "--daemon", "--default-modules=",
+         "--cmd=set flushlogs True"],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path)
     veh = _packer(1, 1)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
