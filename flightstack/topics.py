@@ -186,6 +186,8 @@ class ControlAllocatorStatus:
     saturated: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=bool))
     fallback_count: int = 0  # OSQP failures answered by the clipped pseudo-inverse
     ok: bool = True
+    handled_motor_failure_mask: int = 0  # rotors removed from allocation (PX4 name), bit i = rotor i+1
+    rejected_count: int = 0  # ticks whose non-finite demand or joint measurement was refused (output held)
 
 
 @dataclass(frozen=True)
