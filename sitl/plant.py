@@ -2,10 +2,13 @@
 
 Per step (1 kHz default): rotor thrust follows the command through a first-order lag
 (model.motor_time_constant_s) toward clip(T_cmd, 0, thrust_max), times the per-rotor
-effectiveness (1 - loss); each rotor link gets its thrust along its axis and the reaction
-moment SPIN_i k T_i n_i; the base gets the body damping -gamma w and optional drag -c|v|v
-relative to the wind. All forces and torques go in WORLD_FRAME (pybullet's LINK_FRAME torque
-on multibodies has been wrong in past releases). Joints track a reference obtained by
+effectiveness (1 - loss); each rotor link gets its thrust along its axis, at its origin.
+The reaction moments SPIN_i k T_i n_i are pure couples, so they are summed with the body
+damping -gamma w into one torque on the base (identical motion: the servo-held legs pass a
+couple on unchanged; it saves four pybullet calls per step). Optional drag -c|v - wind|(v -
+wind) acts on the base; with drag_coeff = 0 wind has no effect. All forces and torques go
+in WORLD_FRAME, computed here (pybullet's LINK_FRAME torque on multibodies has been wrong in
+past releases, and LINK_FRAME forces use link transforms that are one step stale). Joints track a reference obtained by
 integrating the commanded accelerations, clamped to the joint range (and, in "sagittal"
 mode, to phi_front + phi_rear <= sagittal_pair_max_rad per side), through pybullet
 POSITION_CONTROL motors limited to joint_torque_max_Nm.
@@ -17,8 +20,10 @@ we use 0.6, between the thesis' 0.7 static and 0.5 dynamic (GROUND_FRICTION).
 """
 from __future__ import annotations
 
+import ctypes
 import math
 import os
+import sys
 import tempfile
 
 import numpy as np
@@ -46,6 +51,22 @@ SIDE_PAIRS = tuple(
     for s in (-1, +1))
 
 
+def _connect_quietly() -> bullet_client.BulletClient:
+    """A DIRECT client without pybullet's "argv[0]=" line on stdout (it would corrupt the
+    CLI's JSON output)."""
+    sys.stdout.flush()
+    saved, devnull = os.dup(1), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        ctypes.CDLL(None).fflush(None)
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+    return client
+
+
 class Plant:
     def __init__(self, model: M4Model = NOMINAL, articulation: str = "full", dt_s: float = 0.001,
                  drag_coeff: float = 0.0, wind_N: np.ndarray | None = None, urdf_dir: str | None = None):
@@ -68,7 +89,7 @@ class Plant:
         os.makedirs(urdf_dir, exist_ok=True)
         self.urdf_path = write_urdf(model, articulation, os.path.join(urdf_dir, f"m4_{articulation}.urdf"))
 
-        p = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        p = _connect_quietly()
         self._p = p
         # The per-step path calls pybullet directly with the client id: BulletClient's
         # attribute wrapper costs ~2 us per call.
