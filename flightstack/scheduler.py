@@ -36,6 +36,8 @@ class Scheduler:
     _slots: list[_Slot] = field(default_factory=list)
 
     def add(self, module: Module, start_us: int = 0) -> Module:
+        if not module.rate_hz > 0:
+            raise ValueError(f"module {module.name}: rate_hz {module.rate_hz} is not positive")
         period = int(round(1e6 / module.rate_hz))
         if period <= 0:
             raise ValueError(f"module {module.name}: rate_hz {module.rate_hz} is not positive")

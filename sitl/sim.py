@@ -31,6 +31,9 @@ class SimOptions:
     truth_state: bool = False
     noise_scale: float = 1.0
     wind_N: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # Translational drag, N/(m/s)^2. The thesis neglects it; wind acts only through it, so
+    # a scenario with wind and no drag gets a small default.
+    drag_coeff: float | None = None
     params: dict[str, float] = field(default_factory=dict)
     param_file: str | None = None
     storage_dir: str | None = None
@@ -63,7 +66,10 @@ class Simulation:
         self.projection = LocalProjection()
         rng = np.random.default_rng(opts.seed)
         sensor_rng, self.harness_rng = rng.spawn(2)
-        self.plant = Plant(self.model, articulation=opts.articulation,
+        drag = opts.drag_coeff
+        if drag is None:
+            drag = 0.02 if any(opts.wind_N) else 0.0
+        self.plant = Plant(self.model, articulation=opts.articulation, drag_coeff=drag,
                            wind_N=np.asarray(opts.wind_N, dtype=float))
         self.plant.reset(p_N=(0.0, 0.0, 0.0), on_ground=True)
         self.sensors = SensorSuite(SensorConfig(scale=opts.noise_scale), rng=sensor_rng,
