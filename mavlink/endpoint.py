@@ -1,0 +1,525 @@
+"""The vehicle's MAVLink endpoint: UDP links <-> topics on the Bus and the ParamStore.
+
+    ep = MavlinkEndpoint(bus, params)           # links ("gcs", "api") on PX4 SITL's ports
+    ep.start()                                  # bind sockets, start the receive threads
+    ep.poll(now_us)                             # at tick boundaries (~10 ms of sim time)
+    ep.close()
+
+poll() is the only place anything happens on the simulation side: it drains what the
+receive threads queued, turns it into topics (VehicleCommand, ManualControl,
+OffboardSetpoint, GcsHeartbeat, Mission), answers VehicleCommandAck topics as COMMAND_ACK
+to whoever asked, runs the mission and parameter protocols, and sends the streams that are
+due in simulated time. Sends are non-blocking; poll() never raises (everything odd is
+counted in `stats()`).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from flightstack.lib.rotation import quat_to_euler
+from flightstack.topics import (GcsHeartbeat, HomePosition, ManualControl, Mission, MissionResult,
+                                OffboardSetpoint, StatusText, VehicleCommand, VehicleCommandAck, VehicleState)
+from mavlink.dialect import MAV, MSG_ID_PROTOCOL_VERSION, WIRE, ParamValueRaw, TimesyncExt, param_set_raw_value, text_of
+from mavlink.link import LinkConfig, UdpLink, default_link_config
+from mavlink.protocols.command import CommandBook, command_int_params
+from mavlink.protocols.mission import TYPES, MissionProtocol, Publish, Reply, Text
+from mavlink.protocols.params import ParamProtocol, Refusal, encode
+from mavlink.protocols.signing import SigningState, load_key, timestamp_from_unix
+from mavlink.streams import TelemetryContext, make_table
+
+COMPID = 1
+MAV_TYPE_GCS = 6
+ACCEPTED, DENIED, UNSUPPORTED, FAILED = 0, 2, 3, 4
+CMD_SET_MESSAGE_INTERVAL, CMD_GET_MESSAGE_INTERVAL = 511, 510
+CMD_REQUEST_MESSAGE, CMD_REQUEST_PROTOCOL_VERSION, CMD_REQUEST_AUTOPILOT_CAPABILITIES = 512, 519, 520
+CMD_DO_SET_MODE, CMD_DO_SET_MISSION_CURRENT = 176, 224
+INBOUND_BUDGET = 2000  # messages per link per poll; the rest wait for the next poll
+STATUSTEXT_LEN = 50
+
+
+class _Link:
+    """One link's protocol state: socket, encoder (sequence numbers, signing), streams,
+    mission transfer."""
+
+    def __init__(self, config: LinkConfig, sysid: int, missions: dict, current_seq):
+        self.config = config
+        self.name = config.name
+        self.udp = UdpLink(config)
+        self.encoder = WIRE(None, sysid, COMPID)
+        self.encoder.signing.link_id = config.link_id
+        self.table = make_table(config.mode)
+        self.missions = MissionProtocol(sysid, COMPID, missions, current_seq=current_seq)
+
+
+class MavlinkEndpoint:
+    def __init__(self, bus, params, links=("gcs", "api"), tlog=None, signing_key=None, rng=None, *,
+                 instance: int = 0, setup_signing_link: str | None = None, clock=time.time):
+        self.bus, self.params = bus, params
+        self.rng = rng  # reserved for simulated link loss; the endpoint itself is deterministic
+        self._clock = clock
+        self.sysid = self._sysid()
+        self._missions: dict[int, Mission] = {}
+        self.ctx = TelemetryContext(bus, params, self.sysid, COMPID)
+        self.ctx.missions = self._missions
+        configs = [c if isinstance(c, LinkConfig) else default_link_config(c, instance) for c in links]
+        self.links = {c.name: _Link(c, self.sysid, self._missions, self._current_seq) for c in configs}
+        self.setup_signing_link = setup_signing_link
+        self._key_path = signing_key if isinstance(signing_key, str) else None
+        self.signing = SigningState()
+        if signing_key is not None:
+            self.signing.set_key(load_key(signing_key), timestamp_from_unix(clock()))
+            self._apply_signing()
+        self.params_proto = ParamProtocol(params)
+        self.commands = CommandBook()
+        self._tlog = self._open_tlog(tlog)
+        self._tlog_owned = isinstance(tlog, str)
+        self._wall0_us = int(clock() * 1e6)
+        self._param_changes: list[str] = []
+        params.observers.append(self._on_param_changed)
+        self._subs = {t: bus.subscribe(t, maxlen=256) for t in
+                      (VehicleCommandAck, StatusText, Mission, MissionResult)}
+        for mt in TYPES:  # plans already on the bus (e.g. restored by the navigator)
+            m = bus.latest(Mission)
+            if m is not None and m.mission_type == mt:
+                self._missions[mt] = m
+        self._last_reached = -1
+        self._statustext_id = 0
+        self._started = False
+        self.now_us = 0
+        self.counters = {"polls": 0, "rx_messages": 0, "rx_bad": 0, "rx_unknown": 0, "rx_unhandled": 0,
+                         "rx_not_for_us": 0, "rx_own_echo": 0, "handler_errors": 0, "stream_errors": 0,
+                         "poll_errors": 0, "commands_forwarded": 0, "commands_duplicate": 0,
+                         "acks_sent": 0, "acks_unrouted": 0, "tx_encode_errors": 0}
+        self._handlers = {
+            "HEARTBEAT": self._on_heartbeat, "COMMAND_LONG": self._on_command_long,
+            "COMMAND_INT": self._on_command_int, "SET_MODE": self._on_set_mode,
+            "MISSION_SET_CURRENT": self._on_mission_set_current, "MANUAL_CONTROL": self._on_manual_control,
+            "SET_POSITION_TARGET_LOCAL_NED": self._on_position_target, "PARAM_REQUEST_LIST": self._on_param_list,
+            "PARAM_REQUEST_READ": self._on_param_read, "PARAM_SET": self._on_param_set,
+            "TIMESYNC": self._on_timesync, "SETUP_SIGNING": self._on_setup_signing,
+        }
+        for name in ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST",
+                     "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_CLEAR_ALL",
+                     "MISSION_WRITE_PARTIAL_LIST"):
+            self._handlers[name] = self._on_mission
+
+    # ---- lifecycle ----------------------------------------------------------------------
+    def start(self) -> None:
+        started = []
+        try:
+            for ln in self.links.values():
+                ln.udp.start()
+                started.append(ln)
+        except OSError:
+            for ln in started:
+                ln.udp.close()
+            raise
+        self._started = True
+
+    def close(self) -> None:
+        for ln in self.links.values():
+            ln.udp.close()
+        self._started = False
+        if self._on_param_changed in self.params.observers:
+            self.params.observers.remove(self._on_param_changed)
+        if self._tlog is not None and self._tlog_owned:
+            self._tlog.close()
+        elif self._tlog is not None and hasattr(self._tlog, "flush"):
+            self._tlog.flush()
+
+    def __enter__(self) -> "MavlinkEndpoint":
+        self.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def stats(self) -> dict:
+        out = dict(self.counters)
+        for name, ln in self.links.items():
+            for k, v in ln.udp.counters.items():
+                out[f"{name}.{k}"] = v
+            for k, v in ln.missions.counters.items():
+                out[f"{name}.mission.{k}"] = v
+        for k, v in self.signing.counters.items():
+            out[f"signing.{k}"] = v
+        return out
+
+    # ---- the tick -----------------------------------------------------------------------
+    def poll(self, now_us: int) -> None:
+        """Everything the endpoint does, at one tick boundary. Never raises."""
+        try:
+            self._poll(int(now_us))
+        except Exception:  # last line of defence; handlers catch their own errors
+            self.counters["poll_errors"] += 1
+
+    def _poll(self, now_us: int) -> None:
+        self.now_us = now_us
+        self.counters["polls"] += 1
+        ctx = self.ctx
+        ctx.now_us = now_us
+        ctx.reached_events = []
+        if self.signing.enabled:
+            self.signing.advance_clock(timestamp_from_unix(self._clock()))
+            for ln in self.links.values():
+                ln.encoder.signing.timestamp = max(ln.encoder.signing.timestamp, self.signing.timestamp)
+        self._drain_bus_plans()
+        for ln in self.links.values():
+            for kind, obj, addr in ln.udp.drain(INBOUND_BUDGET):
+                if kind == "bad":
+                    self.counters["rx_bad"] += 1
+                    continue
+                self._inbound(ln, obj, addr, now_us)
+        self._drain_bus_plans()  # plans published by our own uploads this poll
+        self._send_acks(now_us)
+        self._send_statustexts()
+        self._send_param_changes()
+        for link_name, addr, pv in self.params_proto.tick():
+            self._send(self.links[link_name], self._param_msg(pv), addr)
+        for ln in self.links.values():
+            self._mission_outputs(ln, ln.missions.tick(now_us), now_us)
+            for msg in ln.table.due(ctx, on_error=self._stream_error):
+                self._send(ln, msg)
+
+    def _stream_error(self, name, exc) -> None:
+        self.counters["stream_errors"] += 1
+
+    # ---- inbound ------------------------------------------------------------------------
+    def _inbound(self, ln: _Link, m, addr, now_us: int) -> None:
+        mtype = m.get_type()
+        if mtype.startswith("UNKNOWN"):
+            self.counters["rx_unknown"] += 1
+            return
+        frame = bytes(m.get_msgbuf())
+        verdict = self.signing.check(frame, m.get_msgId(), m.get_srcSystem(), m.get_srcComponent())
+        if verdict is not None:
+            return  # counted by the signing state
+        self.counters["rx_messages"] += 1
+        self._log(frame, now_us)
+        if m.get_srcSystem() == self.sysid and m.get_srcComponent() == COMPID:
+            self.counters["rx_own_echo"] += 1
+            return
+        ln.udp.note_partner(addr)
+        handler = self._handlers.get(mtype)
+        if handler is None:
+            self.counters["rx_unhandled"] += 1
+            return
+        try:
+            handler(ln, m, addr, now_us)
+        except Exception:
+            self.counters["handler_errors"] += 1
+
+    def _targets_us(self, m, allow_broadcast_system: bool = True) -> bool:
+        ok = (m.target_system == self.sysid or (allow_broadcast_system and m.target_system == 0)) and \
+            m.target_component in (COMPID, 0)
+        if not ok:
+            self.counters["rx_not_for_us"] += 1
+        return ok
+
+    def _on_heartbeat(self, ln, m, addr, now_us):
+        if m.type == MAV_TYPE_GCS:
+            self.bus.publish(GcsHeartbeat(timestamp_us=now_us, system_id=m.get_srcSystem(),
+                                          component_id=m.get_srcComponent()))
+
+    def _on_command_long(self, ln, m, addr, now_us):
+        if self._targets_us(m):
+            params = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
+            self._command(ln, addr, m, int(m.command), params, int(m.confirmation), 0, now_us)
+
+    def _on_command_int(self, ln, m, addr, now_us):
+        if self._targets_us(m):
+            params = command_int_params(int(m.frame), m.param1, m.param2, m.param3, m.param4, m.x, m.y, m.z)
+            self._command(ln, addr, m, int(m.command), params, 0, int(m.frame), now_us)
+
+    def _command(self, ln, addr, m, command, params, confirmation, frame, now_us):
+        src = (m.get_srcSystem(), m.get_srcComponent())
+        local = self._local_command(ln, addr, command, params)
+        if local is not None:
+            for msg in local[1]:
+                self._send(ln, msg, addr)
+            self._send(ln, MAV.MAVLink_command_ack_message(command, local[0], 0, 0, src[0], src[1]), addr)
+            self.counters["acks_sent"] += 1
+            return
+        verdict, origin = self.commands.on_command(ln.name, addr, src[0], src[1], command, params,
+                                                   confirmation, now_us)
+        if verdict == "drop":
+            self.counters["commands_duplicate"] += 1
+        elif verdict == "resend":
+            self.counters["commands_duplicate"] += 1
+            self._send(ln, MAV.MAVLink_command_ack_message(command, origin.result, 0, origin.result_param2,
+                                                           src[0], src[1]), addr)
+        else:
+            self._publish_command(command, params, src, confirmation, frame, now_us)
+
+    def _publish_command(self, command, params, src, confirmation, frame, now_us):
+        p = [float(v) for v in params]
+        self.bus.publish(VehicleCommand(timestamp_us=now_us, command=command, param1=p[0], param2=p[1],
+                                        param3=p[2], param4=p[3], param5=p[4], param6=p[5], param7=p[6],
+                                        source_system=src[0], source_component=src[1],
+                                        confirmation=confirmation, frame=frame))
+        self.counters["commands_forwarded"] += 1
+
+    def _local_command(self, ln, addr, command, params):
+        """(result, messages) for the commands the endpoint answers itself, else None."""
+        if command == CMD_REQUEST_MESSAGE:
+            msg_id = int(params[0]) if math.isfinite(params[0]) else -1
+            if msg_id == MAV.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
+                return self._message_interval(ln, params[1])
+            return self._request_message(ln, msg_id)
+        if command == CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            return self._request_message(ln, MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        if command == CMD_REQUEST_PROTOCOL_VERSION:
+            return self._request_message(ln, MSG_ID_PROTOCOL_VERSION)
+        if command == CMD_SET_MESSAGE_INTERVAL:
+            if not (math.isfinite(params[0]) and math.isfinite(params[1])):
+                return DENIED, []
+            r = ln.table.set_interval(int(params[0]), float(params[1]))
+            return {"ok": ACCEPTED, "unknown": UNSUPPORTED, "fixed": DENIED}[r], []
+        if command == CMD_GET_MESSAGE_INTERVAL:
+            return self._message_interval(ln, params[0])
+        return None
+
+    def _message_interval(self, ln, msg_id):
+        if not math.isfinite(msg_id):
+            return DENIED, []
+        mid = int(msg_id)
+        return ACCEPTED, [MAV.MAVLink_message_interval_message(mid, ln.table.interval_us(mid))]
+
+    def _request_message(self, ln, msg_id):
+        stream = ln.table.stream(msg_id)
+        if stream is None:
+            return UNSUPPORTED, []
+        msgs = stream.build(self.ctx, force=True)
+        if msgs is None:
+            return FAILED, []  # e.g. HOME_POSITION before home is set
+        return ACCEPTED, (msgs if isinstance(msgs, list) else [msgs])
+
+    def _on_set_mode(self, ln, m, addr, now_us):
+        if m.target_system != self.sysid:
+            self.counters["rx_not_for_us"] += 1
+            return
+        main, sub = (m.custom_mode >> 16) & 0xFF, (m.custom_mode >> 24) & 0xFF
+        params = (float(m.base_mode), float(main), float(sub), math.nan, math.nan, math.nan, math.nan)
+        src = (m.get_srcSystem(), m.get_srcComponent())
+        self.commands.on_command(ln.name, addr, src[0], src[1], CMD_DO_SET_MODE, params, 0, now_us)
+        self._publish_command(CMD_DO_SET_MODE, params, src, 0, 0, now_us)
+
+    def _on_mission_set_current(self, ln, m, addr, now_us):
+        if not (m.target_system == self.sysid and m.target_component in (COMPID, 190, 0)):
+            self.counters["rx_not_for_us"] += 1
+            return
+        mission = self._missions.get(0)
+        if mission is None or not 0 <= m.seq < len(mission.items):
+            self._status(f"WPM: WP CURR CMD: Not in list (item {m.seq})", 2)
+            return
+        params = (float(m.seq),) + (math.nan,) * 6
+        src = (m.get_srcSystem(), m.get_srcComponent())
+        self.commands.on_command(ln.name, addr, src[0], src[1], CMD_DO_SET_MISSION_CURRENT, params, 0, now_us)
+        self._publish_command(CMD_DO_SET_MISSION_CURRENT, params, src, 0, 0, now_us)
+
+    def _on_manual_control(self, ln, m, addr, now_us):
+        if m.target != self.sysid:
+            self.counters["rx_not_for_us"] += 1
+            return
+
+        def unit(v, lo):
+            return max(lo, min(1.0, float(v) / 1000.0))
+        self.bus.publish(ManualControl(timestamp_us=now_us, x=unit(m.x, -1.0), y=unit(m.y, -1.0),
+                                       z=unit(m.z, 0.0), r=unit(m.r, -1.0)))
+
+    def _on_position_target(self, ln, m, addr, now_us):
+        if not self._targets_us(m, allow_broadcast_system=False):
+            return
+        mask, frame = int(m.type_mask), int(m.coordinate_frame)
+        if frame not in (MAV.MAV_FRAME_LOCAL_NED, MAV.MAV_FRAME_LOCAL_OFFSET_NED, MAV.MAV_FRAME_BODY_NED,
+                         MAV.MAV_FRAME_BODY_OFFSET_NED):
+            self.counters["rx_unhandled"] += 1
+            return
+        p = np.array([m.x, m.y, m.z], dtype=float)
+        v = np.array([m.vx, m.vy, m.vz], dtype=float)
+        for i in range(3):
+            if mask & (1 << i):
+                p[i] = np.nan
+            if mask & (8 << i):
+                v[i] = np.nan
+        yaw = math.nan if mask & 1024 else float(m.yaw)
+        if frame != MAV.MAV_FRAME_LOCAL_NED:
+            state = self.bus.latest(VehicleState)
+            if state is None:
+                return
+            if frame in (MAV.MAV_FRAME_BODY_NED, MAV.MAV_FRAME_BODY_OFFSET_NED):  # rotate by heading
+                psi = float(quat_to_euler(state.q_NB)[2])
+                c, s = math.cos(psi), math.sin(psi)
+                rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+                p, v = rot @ p, rot @ v
+                if not math.isnan(yaw):
+                    yaw += psi
+            p = p + np.asarray(state.p_N, dtype=float)  # offsets from the current position
+        self.bus.publish(OffboardSetpoint(timestamp_us=now_us, p_N=p, v_N=v, yaw_rad=yaw))
+
+    def _on_mission(self, ln, m, addr, now_us):
+        src = (m.get_srcSystem(), m.get_srcComponent())
+        out = ln.missions.handle(m, src, addr, now_us, self.params, self.bus.latest(HomePosition))
+        self._mission_outputs(ln, out, now_us)
+
+    def _mission_outputs(self, ln, outputs, now_us):
+        for o in outputs:
+            if isinstance(o, Reply):
+                self._send(ln, o.msg, o.addr)
+            elif isinstance(o, Publish):
+                self._missions[o.mission.mission_type] = o.mission
+                if o.mission.mission_type == 0:
+                    self._last_reached = -1
+                self.bus.publish(o.mission)
+            elif isinstance(o, Text):
+                self._status(o.text, o.severity)
+
+    def _on_param_list(self, ln, m, addr, now_us):
+        if self._targets_us(m):
+            self.params_proto.request_list(ln.name, addr)
+
+    def _on_param_read(self, ln, m, addr, now_us):
+        if not self._targets_us(m):
+            return
+        r = self.params_proto.read(text_of(m.param_id), int(m.param_index))
+        if isinstance(r, Refusal):
+            self._status(r.text, r.severity)
+        else:
+            self._send(ln, self._param_msg(r), addr)
+
+    def _on_param_set(self, ln, m, addr, now_us):
+        if not self._targets_us(m):
+            return
+        value, refusal, changed = self.params_proto.set(text_of(m.param_id), param_set_raw_value(m),
+                                                        int(m.param_type))
+        if refusal is not None:
+            self._status(refusal.text, refusal.severity)
+        if value is not None and not changed:  # unchanged or refused: echo what we hold
+            for other in self.links.values():
+                self._send(other, self._param_msg(value))
+
+    def _on_param_changed(self, name, value) -> None:
+        self._param_changes.append(name)
+
+    def _on_timesync(self, ln, m, addr, now_us):
+        if m.tc1 == 0:  # a request: answer with our (simulated) time in ns
+            self._send(ln, TimesyncExt(now_us * 1000, m.ts1, m.get_srcSystem(), m.get_srcComponent()), addr)
+
+    def _on_setup_signing(self, ln, m, addr, now_us):
+        if ln.name != self.setup_signing_link or m.target_system != self.sysid:
+            self.counters["rx_not_for_us"] += 1
+            return
+        key = bytes(m.secret_key)
+        self.signing.set_key(key, int(m.initial_timestamp))
+        self._apply_signing()
+        if self._key_path and self.signing.enabled:
+            try:
+                with open(self._key_path, "wb") as f:
+                    f.write(key + int(m.initial_timestamp).to_bytes(8, "little"))
+            except OSError:
+                pass
+        self._status("MAVLink signing " + ("enabled" if self.signing.enabled else "disabled"), 5)
+
+    def _apply_signing(self) -> None:
+        for ln in self.links.values():
+            s = ln.encoder.signing
+            s.secret_key = self.signing.key
+            s.sign_outgoing = self.signing.enabled
+            s.timestamp = max(s.timestamp, self.signing.timestamp)
+
+    # ---- bus -> links -------------------------------------------------------------------
+    def _drain_bus_plans(self) -> None:
+        for m in self._subs[Mission].drain():
+            if m.mission_type in TYPES:
+                if m.mission_type == 0 and self._missions.get(0) is not m:
+                    self._last_reached = -1
+                self._missions[m.mission_type] = m
+        for r in self._subs[MissionResult].drain():
+            self.ctx.mission_result = r
+            if r.seq_reached >= 0 and r.seq_reached != self._last_reached:
+                self._last_reached = r.seq_reached
+                self.ctx.reached_events.append(int(r.seq_reached))
+
+    def _current_seq(self) -> int:
+        r = self.ctx.mission_result
+        return int(r.seq_current) if r is not None else 0
+
+    def _send_acks(self, now_us: int) -> None:
+        for ack in self._subs[VehicleCommandAck].drain():
+            o = self.commands.on_ack(ack.command, ack.target_system, ack.target_component, ack.result,
+                                     ack.result_param2, now_us)
+            if o is None or o.link not in self.links:
+                self.counters["acks_unrouted"] += 1
+                continue
+            msg = MAV.MAVLink_command_ack_message(ack.command, int(ack.result), 0, int(ack.result_param2),
+                                                  o.sysid, o.compid)
+            self._send(self.links[o.link], msg, o.addr)
+            self.counters["acks_sent"] += 1
+
+    def _status(self, text: str, severity: int = 6) -> None:
+        """Our own STATUSTEXT goes through the bus (the logger records it), then out."""
+        self.bus.publish(StatusText(timestamp_us=self.now_us, text=text, severity=severity))
+
+    def _send_statustexts(self) -> None:
+        for st in self._subs[StatusText].drain():
+            raw = str(st.text).encode("ascii", errors="replace")
+            chunks = [raw[i:i + STATUSTEXT_LEN] for i in range(0, max(len(raw), 1), STATUSTEXT_LEN)]
+            if len(chunks) > 1:
+                self._statustext_id = self._statustext_id % 65535 + 1
+                if len(chunks[-1]) == STATUSTEXT_LEN:
+                    chunks.append(b"")  # the terminating chunk
+            sid = self._statustext_id if len(chunks) > 1 else 0
+            sev = max(0, min(7, int(st.severity)))
+            for i, c in enumerate(chunks):
+                for ln in self.links.values():
+                    self._send(ln, MAV.MAVLink_statustext_message(sev, c, sid, i))
+
+    def _send_param_changes(self) -> None:
+        if not self._param_changes:
+            return
+        names = list(dict.fromkeys(self._param_changes))
+        self._param_changes.clear()
+        for name in names:
+            if name in self.params:
+                pv = encode(self.params, name)
+                for ln in self.links.values():
+                    self._send(ln, self._param_msg(pv))
+
+    @staticmethod
+    def _param_msg(pv):
+        return ParamValueRaw(pv.name.encode("ascii"), pv.raw, pv.type, pv.count, pv.index)
+
+    # ---- outbound -----------------------------------------------------------------------
+    def _send(self, ln: _Link, msg, addr=None) -> None:
+        enc = ln.encoder
+        try:
+            buf = msg.pack(enc)
+        except Exception:
+            self.counters["tx_encode_errors"] += 1
+            return
+        enc.seq = (enc.seq + 1) % 256
+        ln.udp.send(buf, addr)
+        self._log(buf, self.now_us)
+
+    def _log(self, frame: bytes, now_us: int) -> None:
+        if self._tlog is not None:
+            try:
+                self._tlog.write(frame, self._wall0_us + now_us)
+            except Exception:
+                pass
+
+    @staticmethod
+    def _open_tlog(tlog):
+        if tlog is None or not isinstance(tlog, str):
+            return tlog
+        from flightstack.logger.tlog import TlogWriter
+        return TlogWriter(tlog)
+
+    def _sysid(self) -> int:
+        try:
+            return int(self.params.get("MAV_SYS_ID"))
+        except Exception:
+            return 1
