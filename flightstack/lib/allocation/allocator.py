@@ -1,0 +1,266 @@
+"""Posture-aware control allocation: one small OSQP problem per tick.
+
+Decision variable: the *delivered* rotor thrusts t (N), bounded by 0 <= t_i <= t_max_i
+(t_max_i = eta_i * T_max with eta the rotor's estimated effectiveness). The demanded wrench
+w = [tau (3, N m); F (3, N)] is met in priority order by weights on the residual rows
+
+    roll, pitch  >  collective force (along the demanded force)  >  yaw  >  lateral force
+
+plus a small regulariser lambda |t - t_pref|^2 (t_pref = the NMPC's planned thrusts) that
+only decides where the wrench leaves freedom (4 rotors meet 4 axes exactly, so it matters for
+degenerate postures and removed rotors). Condensed form, 4 variables, box constraints:
+
+    min 1/2 t' P t + q' t,   P = 2 (G'G + lambda I),  q = -2 (G'h + lambda t_pref),
+    G = W^1/2 S B,  h = W^1/2 S w,   0 <= t <= t_max
+
+Sparsity is fixed (P dense upper triangle, A = I); each tick updates Px, q, u and solves
+warm-started. OSQP's answer seeds an exact active-set refinement in numpy (OSQP's own polish
+prints to stdout from C), which is lexicographic: the weighted residual first, the
+regulariser only on what is left free. If OSQP fails or hits its time limit, the clipped
+weighted pseudo-inverse answers and `fallback_count` goes up.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+ROW_NAMES = ("roll", "pitch", "yaw", "collective", "lateral_1", "lateral_2")
+
+
+@dataclass(frozen=True)
+class AllocatorConfig:
+    # Residual weights: per (N m)^2 for torques, per N^2 for forces.
+    w_roll_pitch: float = 1e4
+    w_collective: float = 1e2
+    w_yaw: float = 1e1
+    w_lateral: float = 1e-1
+    w_regulariser: float = 1e-6  # per N^2 of distance from t_pref
+    eps: float = 1e-7  # OSQP absolute and relative tolerance
+    max_iter: int = 400
+    time_limit_s: float = 2e-3  # OSQP time limit per solve (0 = none)
+
+
+@dataclass(frozen=True)
+class Allocation:
+    t: np.ndarray  # delivered thrusts [n], N
+    achieved: np.ndarray  # B t [6]
+    unallocated: np.ndarray  # demand - achieved [6]
+    saturated: np.ndarray  # [n] bool: at a bound that is not a removed rotor's 0
+    ok: bool  # False: bad input, t is the last good answer
+    used_fallback: bool
+    exact: bool  # the refinement proved the answer optimal (KKT) to round-off
+    iterations: int
+    status: str
+
+
+class ControlAllocator:
+    def __init__(self, n_rotors: int = 4, config: AllocatorConfig = AllocatorConfig()):
+        self.n = n_rotors
+        self.config = config
+        n = n_rotors
+        self._iu_r = np.concatenate([np.arange(j + 1) for j in range(n)])  # CSC upper-tri order
+        self._iu_c = np.concatenate([np.full(j + 1, j) for j in range(n)])
+        self._solver: osqp.OSQP | None = None
+        self._ext = None
+        self._last_t = np.zeros(n)
+        self._warm_y = np.zeros(n)
+        self.fallback_count = 0
+        self.bad_input_count = 0
+        self.inexact_count = 0
+        self.solves = 0
+        self._eye = np.eye(n)
+        self._set_weights(config)
+
+    def _set_weights(self, c: AllocatorConfig) -> None:
+        w = np.array([c.w_roll_pitch, c.w_roll_pitch, c.w_yaw, c.w_collective, c.w_lateral, c.w_lateral])
+        if not np.all(np.isfinite(w)) or np.any(w <= 0) or not c.w_regulariser > 0:
+            raise ValueError(f"allocator weights must be positive and finite: {c}")
+        self._sqrt_w = np.sqrt(w)
+        self._lam = float(c.w_regulariser)
+
+    def configure(self, config: AllocatorConfig) -> None:
+        """New weights / tolerances (from parameters); keeps the warm start."""
+        self._set_weights(config)
+        if self._solver is not None and (config.eps, config.max_iter, config.time_limit_s) != (
+                self.config.eps, self.config.max_iter, self.config.time_limit_s):
+            self._solver.update_settings(eps_abs=config.eps, eps_rel=config.eps, max_iter=config.max_iter,
+                                         time_limit=config.time_limit_s)
+        self.config = config
+
+    # ---- problem data -------------------------------------------------------------------
+    @staticmethod
+    def row_transform(force_axis: np.ndarray) -> np.ndarray:
+        """S (6x6): torques unchanged, force split into the collective axis and two lateral
+        directions (orthonormal, so lateral weights do not depend on the basis choice)."""
+        ax, ay, az = np.asarray(force_axis, dtype=float) / math.sqrt(float(np.dot(force_axis, force_axis)))
+        # e1 = a x helper, helper = x unless a is nearly along x.
+        if abs(ax) < 0.9:
+            e1 = (0.0, az, -ay)
+        else:
+            e1 = (-az, 0.0, ax)
+        k = 1.0 / math.sqrt(e1[0] ** 2 + e1[1] ** 2 + e1[2] ** 2)
+        e1 = (e1[0] * k, e1[1] * k, e1[2] * k)
+        e2 = (ay * e1[2] - az * e1[1], az * e1[0] - ax * e1[2], ax * e1[1] - ay * e1[0])
+        return np.array([[1.0, 0, 0, 0, 0, 0], [0, 1.0, 0, 0, 0, 0], [0, 0, 1.0, 0, 0, 0],
+                         [0, 0, 0, ax, ay, az], [0, 0, 0, *e1], [0, 0, 0, *e2]])
+
+    def _weighted(self, B: np.ndarray, wrench: np.ndarray, axis: np.ndarray | None):
+        if axis is None:
+            F = wrench[3:6]
+            axis = F if float(np.dot(F, F)) > 1e-12 else np.array([0.0, 0.0, -1.0])
+        S = self._sqrt_w[:, None] * self.row_transform(axis)
+        return S @ B, S @ wrench
+
+    def _setup(self, P_data: np.ndarray, q: np.ndarray, u: np.ndarray) -> None:
+        n, c = self.n, self.config
+        P = sp.csc_matrix((P_data, self._iu_r, np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])),
+                          shape=(n, n))
+        s = osqp.OSQP()
+        s.setup(P, q, sp.identity(n, format="csc"), np.zeros(n), u, verbose=False,
+                eps_abs=c.eps, eps_rel=c.eps, max_iter=c.max_iter, polishing=False,
+                warm_starting=True, time_limit=c.time_limit_s, check_termination=5,
+                adaptive_rho=True, scaling=10)
+        self._solver = s
+        # osqp >= 1.0 keeps the compiled solver in `_solver`; calling it directly skips ~40 us
+        # of Python bookkeeping per tick (derivative caches, an info namespace).
+        ext = getattr(s, "_solver", None)
+        self._ext = ext if ext is not None and hasattr(ext, "update_data_vec") else None
+
+    def _solve(self, Px: np.ndarray, q: np.ndarray, u: np.ndarray, x_warm: np.ndarray):
+        """Update data, warm start, solve; returns (status_val, status, iterations, x, y)."""
+        if self._solver is None:
+            self._setup(Px, q, u)
+        ext = self._ext
+        if ext is not None:
+            ext.update_data_vec(q=q, l=None, u=u)
+            ext.update_data_mat(P_x=Px, P_i=None, A_x=None, A_i=None)
+            ext.warm_start(x_warm, self._warm_y)
+            ext.solve()
+            info = ext.info
+            return info.status_val, info.status, info.iter, np.array(ext.solution.x), np.array(ext.solution.y)
+        s = self._solver
+        s.update(Px=Px, q=q, u=u)
+        s.warm_start(x=x_warm, y=self._warm_y)
+        res = s.solve(raise_error=False)
+        return res.info.status_val, res.info.status, res.info.iter, res.x, res.y
+
+    def _bad_input(self, B, wrench, t_max, t_pref, force_axis) -> bool:
+        n = self.n
+        if B.shape != (6, n) or wrench.shape != (6,) or t_max.shape != (n,) or t_pref.shape != (n,):
+            return True
+        # A sum is non-finite iff some term is (overflow aside): cheaper than isfinite per array.
+        total = float(B.sum()) + float(wrench.sum()) + float(t_max.sum()) + float(t_pref.sum())
+        if force_axis is not None:
+            fa = np.asarray(force_axis, dtype=float)
+            if fa.shape != (3,) or not float(fa @ fa) > 0:
+                return True
+            total += float(fa.sum())
+        return not math.isfinite(total) or float(t_max.min()) < 0
+
+    # ---- one tick -----------------------------------------------------------------------
+    def allocate(self, B: np.ndarray, wrench: np.ndarray, t_max: np.ndarray,
+                 t_pref: np.ndarray | None = None, force_axis: np.ndarray | None = None) -> Allocation:
+        """Thrusts for `wrench` (moments about the same point B uses). t_pref defaults to the
+        previous answer. A non-finite or malformed input returns the last good thrusts, ok=False."""
+        n = self.n
+        B = np.asarray(B, dtype=float)
+        wrench = np.asarray(wrench, dtype=float)
+        t_max = np.asarray(t_max, dtype=float)
+        t_pref = self._last_t if t_pref is None else np.asarray(t_pref, dtype=float)
+        if self._bad_input(B, wrench, t_max, t_pref, force_axis):
+            self.bad_input_count += 1
+            t = self._last_t.copy()
+            ok_B = B.shape == (6, n) and np.isfinite(B).all()
+            achieved = B @ t if ok_B else np.full(6, np.nan)
+            return Allocation(t, achieved, np.full(6, np.nan), np.zeros(n, bool), False, False, False, 0,
+                              "bad input")
+        t_pref = np.minimum(np.maximum(t_pref, 0.0), t_max)
+        G, h = self._weighted(B, wrench, force_axis)
+        lam = self._lam
+        GtG = G.T @ G
+        Gth = G.T @ h
+        Px = 2.0 * (GtG + lam * self._eye)[self._iu_r, self._iu_c]
+        q = -2.0 * (Gth + lam * t_pref)
+        self.solves += 1
+        # Warm start: the unconstrained weighted least-squares answer clipped into the box
+        # (the optimum itself whenever the demand is feasible), else the previous answer.
+        try:
+            t_unc = np.linalg.solve(GtG, Gth)
+        except np.linalg.LinAlgError:
+            t_unc = None
+        if t_unc is not None and math.isfinite(float(t_unc.sum())):
+            x_warm = np.minimum(np.maximum(t_unc, 0.0), t_max)
+        else:
+            t_unc = None
+            x_warm = np.minimum(np.maximum(self._last_t, 0.0), t_max)
+        status_val, status, iters, x0, y0 = self._solve(Px, q, t_max, x_warm)
+        used_fallback = False
+        if (status_val == 1 or status_val == 2) and x0 is not None and math.isfinite(float(x0.sum())):
+            self._warm_y = y0
+        else:
+            self.fallback_count += 1
+            used_fallback = True
+            status = f"fallback ({status})"
+            x0 = np.minimum(np.maximum(np.linalg.lstsq(G, h, rcond=1e-10)[0], 0.0), t_max)
+            self._warm_y = np.zeros(n)
+        t, exact = self._refine(GtG, Gth, t_max, t_pref, x0, t_unc)
+        if not exact:
+            self.inexact_count += 1
+        t = np.minimum(np.maximum(t, 0.0), t_max)  # bounds hold whatever the solver did
+        self._last_t = t
+        achieved = B @ t
+        sat = (t_max > 0) & ((t <= 1e-7 * t_max) | (t >= t_max * (1 - 1e-7)))
+        return Allocation(t, achieved, wrench - achieved, sat, True, used_fallback, exact, int(iters), status)
+
+    def _refine(self, GtG, Gth, t_max, t_pref, x0, t_unc=None):
+        """Exact primal active-set iterations seeded with OSQP's active set.
+
+        Lexicographic when the normal matrix is well conditioned (weighted residual only,
+        lambda = 0), else the regularised problem OSQP solved. Works on the full 4x4 system
+        with fixed variables replaced by identity rows (cheap masks, no fancy indexing)."""
+        n = self.n
+        tscale = max(1.0, float(t_max.max()))
+        tol_b = 1e-6 * tscale
+        if float(x0.min()) > tol_b and float((t_max - x0).min()) > tol_b:
+            # Common case: OSQP found no active bound; the unconstrained answer settles it.
+            t = t_unc
+            if t is not None and float(t.min()) >= 0.0 and float((t_max - t).min()) >= 0.0:
+                return t, True
+        lower = (x0 <= tol_b) | (t_max <= 0)
+        upper = ~lower & (x0 >= t_max - tol_b)
+        lam_used = 0.0
+        M, b = GtG, Gth
+        ev = np.linalg.eigvalsh(GtG)
+        if not ev[0] > 1e-11 * ev[-1]:
+            lam_used = self._lam
+            M = GtG + lam_used * self._eye
+            b = Gth + lam_used * t_pref
+        gscale = 1e-9 * max(1.0, float(np.abs(Gth).max()))
+        for _ in range(2 * n + 2):
+            fixed = (lower | upper).astype(float)
+            free = 1.0 - fixed
+            tb = np.where(upper, t_max, 0.0)
+            A = M * np.outer(free, free) + np.diag(fixed)
+            rhs = free * (b - M @ (fixed * tb)) + fixed * tb
+            t = np.linalg.solve(A, rhs)
+            over = np.maximum(-t, 0.0) + np.maximum(t - t_max, 0.0)
+            over *= free
+            if over.max() > 1e-12 * tscale:
+                k = int(np.argmax(over))  # fix the worst violator at its bound and retry
+                if t[k] < 0:
+                    lower[k] = True
+                else:
+                    upper[k] = True
+                continue
+            g = M @ t - b  # gradient of the (lexicographic) objective
+            wrong = np.where(lower & (t_max > 0), np.maximum(-g, 0.0), 0.0) + np.where(upper, np.maximum(g, 0.0), 0.0)
+            if wrong.max() > gscale:
+                k = int(np.argmax(wrong))  # a bound that pushes the wrong way: release it
+                lower[k] = upper[k] = False
+                continue
+            return t, True
+        return x0, False

@@ -1,0 +1,204 @@
+"""The mixer core: NMPC plan + measured posture and rates -> rotor commands, each tick.
+
+    B_c      = effectiveness about the centre of mass at the measured joint angles
+    wrench   = B_c (eta_plan * T_plan) + [rate-loop corrective torque; 0]
+    t        = allocate(B_c, wrench, 0 <= t <= eta_alloc T_max, near eta_plan * T_plan)
+    T_cmd    = t / eta_alloc                     (commands, what the ESCs are asked for)
+
+eta_alloc follows CA_FAILURE_MODE: 0 all ones, 1 flagged rotors removed (PX4), 2 the
+estimated effectiveness (rotors below eta_min removed). Removed rotors (not stopped ones) get
+a small probe thrust so the failure detector keeps seeing whether they work. A non-finite
+demand or joint/rate measurement never reaches the motors: the last good commands are held
+and `rejected_count` goes up.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flightstack.lib.allocation.allocator import AllocatorConfig, ControlAllocator
+from flightstack.lib.allocation.effectiveness import shift_moments
+from flightstack.lib.allocation.mass_properties import mass_properties
+from flightstack.lib.allocation.motor_output import PwmConfig, motor_outputs
+from flightstack.lib.rate_control.rate_control import RateControlConfig, RateController, interpolate_rates
+from flightstack.model.m4 import N_ROTORS, M4Model, effectiveness_matrix
+from flightstack.topics import (ActuatorMotors, ControlAllocatorStatus, FailureDetectorStatus, JointCommand,
+                                NmpcPlan, VehicleState)
+
+FAILURE_MODES = (0, 1, 2)
+
+
+@dataclass(frozen=True)
+class MixerConfig:
+    allocator: AllocatorConfig = field(default_factory=AllocatorConfig)
+    rate: RateControlConfig = field(default_factory=RateControlConfig)
+    pwm: PwmConfig = field(default_factory=PwmConfig)
+    failure_mode: int = 2
+    eta_min: float = 0.15
+    probe_thrust_N: float = 3.0
+    mass_model: str = "plant"
+
+
+@dataclass(frozen=True)
+class MixerInputs:
+    armed: bool
+    plan: NmpcPlan | None = None
+    state: VehicleState | None = None
+    failure: FailureDetectorStatus | None = None
+    landed: bool = False
+
+
+@dataclass(frozen=True)
+class MixerOutputs:
+    motors: ActuatorMotors
+    status: ControlAllocatorStatus
+    joints: JointCommand
+    wrench_demand: np.ndarray  # [tau_c; F] asked of the allocator (NaN when not computed)
+    rate_torque_B: np.ndarray  # the rate loop's corrective torque
+
+
+def _finite(*arrays) -> bool:
+    return all(np.all(np.isfinite(np.asarray(a, dtype=float))) for a in arrays)
+
+
+class Mixer:
+    def __init__(self, model: M4Model, config: MixerConfig = MixerConfig()):
+        self.model = model
+        self.config = config
+        self.allocator = ControlAllocator(N_ROTORS, config.allocator)
+        self.rate = RateController(config.rate)
+        self.rejected_count = 0
+        self._last_T = np.zeros(N_ROTORS)
+        self._unallocated_tau = np.zeros(3)
+        self._posture_key = None
+        self._mp = None
+
+    def configure(self, config: MixerConfig) -> None:
+        if config.failure_mode not in FAILURE_MODES:
+            raise ValueError(f"failure_mode must be one of {FAILURE_MODES}, got {config.failure_mode}")
+        self.allocator.configure(config.allocator)
+        self.rate.configure(config.rate)
+        self.config = config
+
+    @property
+    def fallback_count(self) -> int:
+        return self.allocator.fallback_count
+
+    def _mass(self, phi: np.ndarray, psi: np.ndarray):
+        key = (phi.round(4).tobytes(), psi.round(4).tobytes())
+        if key != self._posture_key:
+            self._mp = mass_properties(self.model, phi, psi, self.config.mass_model)
+            self._posture_key = key
+        return self._mp
+
+    def allocation_effectiveness(self, failure: FailureDetectorStatus | None) -> tuple[np.ndarray, np.ndarray]:
+        """(eta_alloc, stopped) from the failure detector's view and CA_FAILURE_MODE."""
+        n = N_ROTORS
+        eta = np.ones(n)
+        stopped = np.zeros(n, dtype=bool)
+        if failure is None:
+            return eta, stopped
+        stopped = np.array([(failure.motor_stop_mask >> i) & 1 for i in range(n)], dtype=bool)
+        mode = self.config.failure_mode
+        if mode == 1:
+            flagged = np.array([(failure.motor_failure_mask >> i) & 1 for i in range(n)], dtype=bool)
+            eta[flagged] = 0.0
+        elif mode == 2:
+            est = np.asarray(failure.effectiveness, dtype=float)
+            if est.shape == (n,) and _finite(est):
+                eta = np.clip(est, 0.0, 1.0)
+                eta[eta < self.config.eta_min] = 0.0
+        eta[stopped] = 0.0
+        return eta, stopped
+
+    def step(self, now_us: int, inp: MixerInputs) -> MixerOutputs:
+        md, c = self.model, self.config
+        n = N_ROTORS
+        T_max = md.limits.thrust_max_N
+        eta_alloc, stopped = self.allocation_effectiveness(inp.failure)
+        removed = (eta_alloc <= 0.0) & ~stopped
+        handled = int(sum(1 << i for i in range(n) if eta_alloc[i] <= 0.0))
+        nan6 = np.full(6, np.nan)
+        joints = self._joint_command(now_us, inp)
+        if not inp.armed:
+            self.rate.reset()
+            self._last_T = np.zeros(n)
+            self._unallocated_tau = np.zeros(3)
+            out = motor_outputs(np.zeros(n), T_max, False, stopped, c.pwm)
+            return self._outputs(now_us, out, np.zeros(3), np.zeros(3), np.zeros(n, bool), True, handled,
+                                 joints, nan6, np.zeros(3))
+        plan, st = inp.plan, inp.state
+        if plan is None:
+            # Armed, nothing planned yet: idle (0 N), as PX4 spins at its armed minimum.
+            self.rate.reset()
+            self._last_T = np.zeros(n)
+            out = motor_outputs(self._last_T, T_max, True, stopped, c.pwm)
+            return self._outputs(now_us, out, np.zeros(3), np.zeros(3), np.zeros(n, bool), True, handled,
+                                 joints, nan6, np.zeros(3))
+        w_ref = interpolate_rates(plan.t_us, plan.w_B, now_us)
+        eta_plan = np.asarray(getattr(plan, "eta", np.ones(n)), dtype=float)
+        if eta_plan.shape != (n,) or not _finite(eta_plan):
+            eta_plan = np.ones(n)
+        T_plan = np.asarray(plan.T, dtype=float)
+        good = (st is not None and T_plan.shape == (n,) and _finite(T_plan, st.phi, st.psi, st.w_B)
+                and (w_ref is None or _finite(w_ref)))
+        if not good:
+            return self._hold(now_us, T_max, stopped, handled, joints)
+        phi = np.asarray(st.phi, dtype=float)
+        psi = np.asarray(st.psi, dtype=float)
+        w = np.asarray(st.w_B, dtype=float)
+        mp = self._mass(phi, psi)
+        B_c = shift_moments(effectiveness_matrix(md, phi, psi), mp.com_B)
+        t_plan = np.clip(eta_plan * T_plan, 0.0, T_max)
+        wrench = B_c @ t_plan
+        integrate = not inp.landed
+        if inp.landed:
+            self.rate.reset()
+        if w_ref is None:
+            rate_tau = np.zeros(3)
+        else:
+            r = self.rate.step(now_us, w_ref, w, mp.inertia_com_B, self._unallocated_tau, integrate)
+            rate_tau = r.torque_B
+        wrench[0:3] += rate_tau
+        t_max = eta_alloc * T_max
+        alloc = self.allocator.allocate(B_c, wrench, t_max, np.minimum(t_plan, t_max))
+        if not alloc.ok:
+            return self._hold(now_us, T_max, stopped, handled, joints)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            T_cmd = np.where(eta_alloc > 0.0, alloc.t / np.where(eta_alloc > 0.0, eta_alloc, 1.0), 0.0)
+        T_cmd[removed] = c.probe_thrust_N
+        T_cmd = np.clip(T_cmd, 0.0, T_max)
+        self._last_T = T_cmd
+        self._unallocated_tau = alloc.unallocated[0:3]
+        out = motor_outputs(T_cmd, T_max, True, stopped, c.pwm)
+        return self._outputs(now_us, out, alloc.unallocated[0:3], alloc.unallocated[3:6], alloc.saturated,
+                             True, handled, joints, wrench, rate_tau)
+
+    def _hold(self, now_us, T_max, stopped, handled, joints) -> MixerOutputs:
+        self.rejected_count += 1
+        out = motor_outputs(self._last_T, T_max, True, stopped, self.config.pwm)
+        return self._outputs(now_us, out, np.zeros(3), np.zeros(3), np.zeros(N_ROTORS, bool), False, handled,
+                             joints, np.full(6, np.nan), np.zeros(3))
+
+    def _joint_command(self, now_us: int, inp: MixerInputs) -> JointCommand:
+        lim = self.model.limits.joint_acc_max_rad_s2
+        plan = inp.plan
+        if not inp.armed or plan is None:
+            return JointCommand(now_us, np.zeros(N_ROTORS), np.zeros(N_ROTORS))
+
+        def clamp(a):
+            a = np.asarray(a, dtype=float)
+            if a.shape != (N_ROTORS,):
+                return np.zeros(N_ROTORS)
+            return np.clip(np.where(np.isfinite(a), a, 0.0), -lim, lim)
+
+        return JointCommand(now_us, clamp(plan.phi_acc), clamp(plan.psi_acc))
+
+    def _outputs(self, now_us, out, un_tau, un_force, sat, ok, handled, joints, wrench, rate_tau) -> MixerOutputs:
+        motors = ActuatorMotors(now_us, out.T, out.control, out.pwm_us)
+        status = ControlAllocatorStatus(now_us, np.asarray(un_tau, float), np.asarray(un_force, float),
+                                        np.asarray(sat, bool), self.allocator.fallback_count, ok, handled,
+                                        self.rejected_count)
+        return MixerOutputs(motors, status, joints, wrench, rate_tau)

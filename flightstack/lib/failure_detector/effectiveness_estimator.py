@@ -1,0 +1,182 @@
+"""Online rotor-effectiveness estimation from the body-acceleration residual.
+
+Whole-robot Newton-Euler with the legs as moving masses (the ROM's "plant" mass model), with
+every term measured: accelerometer f (specific force at the base origin O), gyro w, joint
+angles and rates. Per IMU sample
+
+    F = m (f + d/dt Pi + w x Pi),             Pi = w x c + c_dot
+    tau_c = d/dt H + w x H + gamma w,          H = I_c w + sum m_j (r_j - c) x (r_j_dot - c_dot)
+
+(d/dt in body coordinates, by differencing consecutive samples), and the model is linear in
+the effectiveness eta of the four rotors:
+
+    y = [tau_c; F] = B_c(phi, psi) diag(T_applied) eta
+
+with T_applied the commands through the rotors' first-order lag. y and the regressor go
+through the same low-pass filter (it removes the differentiated gyro noise, not the
+relation), then a Kalman filter with random-walk states tracks eta (RLS with forgetting by
+covariance inflation; a rotor without thrust gets no information and its covariance grows
+to a cap, so its estimate holds). A persistent large innovation re-opens the covariance so
+a step in effectiveness is tracked in a fraction of a second without a noisy steady state.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from flightstack.lib.allocation.effectiveness import shift_moments
+from flightstack.lib.allocation.mass_properties import mass_properties
+from flightstack.model.m4 import M4Model, effectiveness_matrix
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    lpf_hz: float = 8.0  # second-order Butterworth on y and the regressor
+    q_per_sqrt_s: float = 0.08  # random-walk std of eta per sqrt(s)
+    sigma_torque_Nm: float = 0.05  # measurement std after filtering
+    sigma_force_N: float = 0.5
+    p_init: float = 0.02  # initial variance of eta
+    p_max: float = 0.25  # covariance cap (unexcited rotors)
+    eta_min: float = 0.0
+    eta_max: float = 1.3
+    # Step detection: normalised innovation above `jump_sigma` for `jump_time_s` -> re-open P.
+    jump_sigma: float = 4.0
+    jump_time_s: float = 0.04
+    p_jump: float = 0.1
+    min_thrust_N: float = 0.5  # below this a rotor is not excited
+    mass_model: str = "plant"
+
+
+class _Biquad:
+    """Second-order Butterworth low-pass over an array of channels (direct form II)."""
+
+    def __init__(self, fc_hz: float, fs_hz: float, shape):
+        k = math.tan(math.pi * min(fc_hz, 0.45 * fs_hz) / fs_hz)
+        q = math.sqrt(2.0)
+        norm = 1.0 / (1.0 + q * k + k * k)
+        self.b0 = k * k * norm
+        self.b1 = 2 * self.b0
+        self.a1 = 2 * (k * k - 1) * norm
+        self.a2 = (1 - q * k + k * k) * norm
+        self.z1 = np.zeros(shape)
+        self.z2 = np.zeros(shape)
+        self.primed = False
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        if not self.primed:
+            # Start at steady state on the first sample (no start-up transient).
+            self.z1 = self.z2 = x / (1.0 + self.a1 + self.a2)
+            self.primed = True
+        w = x - self.a1 * self.z1 - self.a2 * self.z2
+        y = self.b0 * w + self.b1 * self.z1 + self.b0 * self.z2
+        self.z2 = self.z1
+        self.z1 = w
+        return y
+
+
+class EffectivenessEstimator:
+    def __init__(self, model: M4Model, rate_hz: float = 250.0, config: EstimatorConfig = EstimatorConfig()):
+        self.model = model
+        self.rate_hz = rate_hz
+        self.config = config
+        self._alpha_motor_tau = model.motor_time_constant_s
+        self.eta = np.ones(4)
+        self.P = np.eye(4) * config.p_init
+        self.T_applied = np.zeros(4)
+        self._R_inv = np.diag(1.0 / np.array([config.sigma_torque_Nm] * 3 + [config.sigma_force_N] * 3) ** 2)
+        self._R = np.diag(np.array([config.sigma_torque_Nm] * 3 + [config.sigma_force_N] * 3) ** 2)
+        self.innovation = np.zeros(6)
+        self.nis = 0.0
+        self.updates = 0
+        self._reset_signal()
+
+    def _reset_signal(self) -> None:
+        fs = self.rate_hz
+        self._lp_y = _Biquad(self.config.lpf_hz, fs, 6)
+        self._lp_H = _Biquad(self.config.lpf_hz, fs, (6, 4))
+        self._prev = None
+        self._jump_s = 0.0
+
+    def reset(self, eta: np.ndarray | None = None) -> None:
+        """New flight: healthy prior, fresh filters."""
+        self.eta = np.ones(4) if eta is None else np.asarray(eta, dtype=float).copy()
+        self.P = np.eye(4) * self.config.p_init
+        self.T_applied = np.zeros(4)
+        self._reset_signal()
+
+    def pause(self) -> None:
+        """Stop learning (on ground, disarmed): keep eta, forget the signal history."""
+        self._reset_signal()
+
+    def propagate_motors(self, T_cmd: np.ndarray, dt_s: float) -> None:
+        """Advance the rotor-lag model by dt with command T_cmd held (the plant's ZOH)."""
+        T_cmd = np.clip(np.nan_to_num(np.asarray(T_cmd, dtype=float), nan=0.0), 0.0, self.model.limits.thrust_max_N)
+        a = 1.0 - math.exp(-dt_s / self._alpha_motor_tau)
+        self.T_applied = self.T_applied + a * (T_cmd - self.T_applied)
+
+    def _sample_terms(self, accel_B, gyro_B, phi, psi, phi_rate):
+        """Measured [tau_c; F] pieces at one sample and the regressor B_c diag(T)."""
+        md = self.model
+        mp = mass_properties(md, phi, psi, self.config.mass_model)
+        w = gyro_B
+        rdot = mp.point_dr_dphi * phi_rate[mp.point_leg][:, None]
+        cdot = (mp.point_mass_kg[:, None] * rdot).sum(axis=0) / mp.mass_kg
+        Pi = np.cross(w, mp.com_B) + cdot
+        rel = np.cross(mp.point_r_B - mp.com_B, rdot - cdot)
+        H = mp.inertia_com_B @ w + (mp.point_mass_kg[:, None] * rel).sum(axis=0)
+        B_c = shift_moments(effectiveness_matrix(md, phi, psi), mp.com_B)
+        return dict(m=mp.mass_kg, f=accel_B, w=w, Pi=Pi, H=H, B_c=B_c)
+
+    def step(self, dt_s: float, accel_B: np.ndarray, gyro_B: np.ndarray, phi: np.ndarray, psi: np.ndarray,
+             phi_rate: np.ndarray) -> np.ndarray:
+        """One IMU sample (after propagate_motors for the same instant); returns eta."""
+        c = self.config
+        cur = self._sample_terms(np.asarray(accel_B, float), np.asarray(gyro_B, float),
+                                 np.asarray(phi, float), np.asarray(psi, float), np.asarray(phi_rate, float))
+        cur["T"] = self.T_applied.copy()
+        prev, self._prev = self._prev, cur
+        if prev is None or dt_s <= 0:
+            return self.eta
+        # Midpoint of the differencing interval for every non-differenced term.
+        w = 0.5 * (cur["w"] + prev["w"])
+        Pi = 0.5 * (cur["Pi"] + prev["Pi"])
+        H = 0.5 * (cur["H"] + prev["H"])
+        f = 0.5 * (cur["f"] + prev["f"])
+        m = cur["m"]
+        F = m * (f + (cur["Pi"] - prev["Pi"]) / dt_s + np.cross(w, Pi))
+        tau = (cur["H"] - prev["H"]) / dt_s + np.cross(w, H) + self.model.gamma_damping * w
+        y = self._lp_y(np.concatenate([tau, F]))
+        T_mid = 0.5 * (cur["T"] + prev["T"])
+        Phi = self._lp_H(0.5 * (cur["B_c"] + prev["B_c"]) * T_mid[None, :])
+        self._update(dt_s, y, Phi)
+        return self.eta
+
+    def _update(self, dt_s: float, y: np.ndarray, Phi: np.ndarray) -> None:
+        c = self.config
+        P = self.P + np.eye(4) * (c.q_per_sqrt_s ** 2 * dt_s)
+        # Rotors without thrust carry no information: their columns are ~0 anyway; cap P.
+        excited = np.abs(Phi[3:6]).sum(axis=0) > c.min_thrust_N
+        r = y - Phi @ self.eta
+        S = Phi @ P @ Phi.T + self._R
+        Sinv_r = np.linalg.solve(S, r)
+        self.nis = float(r @ Sinv_r)
+        self.innovation = r
+        if self.nis > c.jump_sigma ** 2 * 6:
+            self._jump_s += dt_s
+            if self._jump_s >= c.jump_time_s:
+                P = P + np.diag(np.where(excited, c.p_jump, 0.0))
+                self._jump_s = 0.0
+                S = Phi @ P @ Phi.T + self._R
+                Sinv_r = np.linalg.solve(S, r)
+        else:
+            self._jump_s = 0.0
+        K = P @ Phi.T  # times S^-1 below
+        self.eta = np.clip(self.eta + K @ Sinv_r, c.eta_min, c.eta_max)
+        P = P - K @ np.linalg.solve(S, Phi @ P)
+        P = 0.5 * (P + P.T)
+        d = np.clip(np.diag(P), 1e-8, c.p_max)
+        scale = np.sqrt(d / np.maximum(np.diag(P), 1e-12))
+        self.P = P * np.outer(scale, scale)
+        self.updates += 1

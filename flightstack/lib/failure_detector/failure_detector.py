@@ -1,0 +1,152 @@
+"""The failure detector core: rotor effectiveness FDI, PX4's attitude check, stop mask.
+
+Per tick: every new IMU sample advances the rotor-lag model with the motor commands that
+were in effect (a command acts from its timestamp on, as the lockstep plant applies it) and
+feeds one estimator update; the isolator turns estimates into flags and operator messages.
+Learning runs only while armed, in the air and carrying at least `min_thrust_to_weight` of
+the weight: on the ground the contact forces are not in the model.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flightstack.lib.failure_detector.attitude_check import AttitudeCheckConfig, AttitudeFailureCheck
+from flightstack.lib.failure_detector.effectiveness_estimator import EffectivenessEstimator, EstimatorConfig
+from flightstack.lib.failure_detector.isolation import IsolationConfig, IsolationEvent, RotorFailureIsolator
+from flightstack.model.m4 import N_ROTORS, M4Model
+from flightstack.topics import FailureDetectorStatus, FailureInjection, SensorImu, StatusText, VehicleState
+
+FAILURE_UNIT_SYSTEM_MOTOR = 101
+FAILURE_TYPE_OK, FAILURE_TYPE_OFF = 0, 1
+
+
+@dataclass(frozen=True)
+class FailureDetectorConfig:
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    isolation: IsolationConfig = field(default_factory=IsolationConfig)
+    attitude: AttitudeCheckConfig = field(default_factory=AttitudeCheckConfig)
+    act_enabled: bool = True  # FD_ACT_EN
+    min_thrust_to_weight: float = 0.3
+
+
+@dataclass(frozen=True)
+class FailureDetectorInputs:
+    imu: list[SensorImu]
+    state: VehicleState | None
+    motor_commands: list[tuple[int, np.ndarray]]  # (timestamp_us, T [4]) since the last tick
+    armed: bool
+    landed: bool = False
+    injections: list[FailureInjection] = field(default_factory=list)
+
+
+class FailureDetector:
+    def __init__(self, model: M4Model, rate_hz: float = 250.0, config: FailureDetectorConfig = FailureDetectorConfig()):
+        self.model = model
+        self.rate_hz = rate_hz
+        self.config = config
+        self.estimator = EffectivenessEstimator(model, rate_hz, config.estimator)
+        self.isolator = RotorFailureIsolator(N_ROTORS, config.isolation)
+        self.attitude = AttitudeFailureCheck(config.attitude)
+        self.motor_stop_mask = 0
+        self._cmds: deque[tuple[int, np.ndarray]] = deque(maxlen=64)
+        self._t_prop_us: int | None = None
+        self._t_imu_us: int | None = None
+        self._was_armed = False
+        self.learning = False
+
+    def configure(self, config: FailureDetectorConfig) -> None:
+        if config.estimator != self.config.estimator:
+            eta, P = self.estimator.eta, self.estimator.P
+            self.estimator = EffectivenessEstimator(self.model, self.rate_hz, config.estimator)
+            self.estimator.eta, self.estimator.P = eta, P
+        self.isolator.config = config.isolation
+        self.attitude.config = config.attitude
+        self.config = config
+
+    def _apply_injection(self, f: FailureInjection) -> None:
+        if f.unit != FAILURE_UNIT_SYSTEM_MOTOR or f.failure_type not in (FAILURE_TYPE_OK, FAILURE_TYPE_OFF):
+            return
+        if f.instance == 0:
+            bits = (1 << N_ROTORS) - 1
+        elif 1 <= f.instance <= N_ROTORS:
+            bits = 1 << (f.instance - 1)
+        else:
+            return
+        if f.failure_type == FAILURE_TYPE_OFF:
+            self.motor_stop_mask |= bits
+        else:
+            self.motor_stop_mask &= ~bits
+
+    def _command_at(self, t_us: int) -> np.ndarray:
+        """The command in effect just before t_us (newest with timestamp < t_us)."""
+        T = None
+        for ts, cmd in self._cmds:
+            if ts < t_us:
+                T = cmd
+            else:
+                break
+        return np.zeros(N_ROTORS) if T is None else T
+
+    def _propagate_to(self, t_us: int) -> None:
+        if self._t_prop_us is None:
+            self._t_prop_us = t_us
+            return
+        t = self._t_prop_us
+        # Split at command changes inside (t, t_us).
+        for ts, _ in list(self._cmds):
+            if t < ts < t_us:
+                self.estimator.propagate_motors(self._command_at(ts), (ts - t) * 1e-6)
+                t = ts
+        if t_us > t:
+            self.estimator.propagate_motors(self._command_at(t_us), (t_us - t) * 1e-6)
+        self._t_prop_us = t_us
+
+    def step(self, now_us: int, inp: FailureDetectorInputs) -> tuple[FailureDetectorStatus, list[StatusText]]:
+        c = self.config
+        texts: list[StatusText] = []
+        for f in inp.injections:
+            self._apply_injection(f)
+        if inp.armed and not self._was_armed:
+            self.estimator.reset()
+            self.isolator.reset()
+            self.attitude.reset()
+            self._t_prop_us = self._t_imu_us = None
+        self._was_armed = inp.armed
+        for ts, T in inp.motor_commands:
+            T = np.nan_to_num(np.asarray(T, dtype=float), nan=0.0)
+            self._cmds.append((int(ts), T))
+        st = inp.state
+        for imu in inp.imu:
+            ts = int(imu.timestamp_sample_us)
+            if self._t_imu_us is not None and ts <= self._t_imu_us:
+                continue
+            self._propagate_to(ts)
+            dt = (ts - self._t_imu_us) * 1e-6 if self._t_imu_us is not None else 0.0
+            self._t_imu_us = ts
+            usable = (st is not None and np.all(np.isfinite(imu.accel_B)) and np.all(np.isfinite(imu.gyro_B))
+                      and np.all(np.isfinite(st.phi)) and np.all(np.isfinite(st.psi))
+                      and np.all(np.isfinite(st.phi_rate)))
+            thrust = float(self.estimator.T_applied.sum())
+            self.learning = bool(inp.armed and not inp.landed and usable and dt < 0.05
+                                 and thrust >= c.min_thrust_to_weight * self.model.weight_N)
+            if self.learning:
+                self.estimator.step(dt, imu.accel_B, imu.gyro_B, st.phi, st.psi, st.phi_rate)
+            else:
+                self.estimator.pause()
+        eta = np.clip(self.estimator.eta, 0.0, 1.0)
+        stopped = np.array([(self.motor_stop_mask >> i) & 1 for i in range(N_ROTORS)], dtype=bool)
+        eta[stopped] = 0.0
+        events: list[IsolationEvent] = self.isolator.step(now_us, eta, enabled=self.learning and c.act_enabled)
+        for e in events:
+            texts.append(StatusText(now_us, e.text, e.severity))
+        mask = (self.isolator.mask if c.act_enabled else 0) | self.motor_stop_mask
+        fd_roll = fd_pitch = False
+        if st is not None and inp.armed:
+            fd_roll, fd_pitch = self.attitude.step(now_us, st.q_NB)
+        else:
+            self.attitude.reset()
+        status = FailureDetectorStatus(now_us, eta, mask, fd_roll, fd_pitch, self.motor_stop_mask)
+        return status, texts

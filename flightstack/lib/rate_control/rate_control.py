@@ -1,0 +1,116 @@
+"""Body-rate loop between NMPC updates (PX4 mc_rate_control's RateControl, for the M4).
+
+The NMPC's planned thrusts already carry the torque for its predicted motion; this loop adds
+a corrective torque about the centre of mass so the body rates follow the NMPC's predicted
+rate trajectory between (and despite) NMPC updates:
+
+    alpha = K_p e + K_d (-d w / dt, filtered) + K_ff w_ref          (rad/s^2)
+    tau   = I_c alpha + tau_i,      tau_i += I_c K_i e dt  (clamped to +-int_lim, N m)
+
+Gains are per unit inertia (1/s, 1/s^2, -) so one set works in every posture; I_c is the
+composite inertia about the centre of mass. The derivative acts on the measurement (no kick
+on reference steps), as PX4. Anti-windup: an axis whose torque the allocator could not
+deliver (unallocated torque beyond `aw_threshold_Nm`, same sign as the error) does not
+integrate further in that direction.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def _v3(x) -> np.ndarray:
+    return np.asarray(x, dtype=float).reshape(3)
+
+
+@dataclass(frozen=True)
+class RateControlConfig:
+    k_p: np.ndarray = field(default_factory=lambda: np.array([18.0, 18.0, 8.0]))  # 1/s
+    k_i: np.ndarray = field(default_factory=lambda: np.array([20.0, 20.0, 6.0]))  # 1/s^2
+    k_d: np.ndarray = field(default_factory=lambda: np.array([0.02, 0.02, 0.0]))  # -
+    k_ff: np.ndarray = field(default_factory=lambda: np.zeros(3))  # 1/s
+    int_lim_Nm: np.ndarray = field(default_factory=lambda: np.array([2.0, 2.0, 1.0]))
+    d_cutoff_hz: float = 30.0  # low-pass on the rate derivative
+    aw_threshold_Nm: float = 0.01
+    dt_nominal_s: float = 0.004
+
+
+@dataclass(frozen=True)
+class RateOutput:
+    torque_B: np.ndarray  # corrective torque about the centre of mass, N m
+    error_B: np.ndarray  # w_ref - w, rad/s
+    integral_B: np.ndarray  # integrator state, N m
+    frozen: np.ndarray  # [3] bool: integrator held by anti-windup this step
+
+
+class RateController:
+    def __init__(self, config: RateControlConfig = RateControlConfig()):
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the integrator and the derivative history (disarmed, landed)."""
+        self._int = np.zeros(3)
+        self._w_prev: np.ndarray | None = None
+        self._dw_f = np.zeros(3)
+        self._t_prev_us: int | None = None
+
+    def configure(self, config: RateControlConfig) -> None:
+        self.config = config
+        self._int = np.clip(self._int, -_v3(config.int_lim_Nm), _v3(config.int_lim_Nm))
+
+    @property
+    def integral(self) -> np.ndarray:
+        return self._int.copy()
+
+    def step(self, now_us: int, w_ref_B: np.ndarray, w_B: np.ndarray, inertia_B: np.ndarray,
+             unallocated_torque_B: np.ndarray | None = None, integrate: bool = True) -> RateOutput:
+        c = self.config
+        if self._t_prev_us is None or now_us <= self._t_prev_us:
+            dt = c.dt_nominal_s
+        else:
+            dt = min((now_us - self._t_prev_us) * 1e-6, 5 * c.dt_nominal_s)
+        self._t_prev_us = now_us
+        w_ref_B, w_B = _v3(w_ref_B), _v3(w_B)
+        e = w_ref_B - w_B
+        # Derivative on the measurement, first-order low-pass.
+        if self._w_prev is None:
+            dw = np.zeros(3)
+        else:
+            dw = (w_B - self._w_prev) / dt
+        self._w_prev = w_B
+        a = 1.0 - math.exp(-2 * math.pi * c.d_cutoff_hz * dt)
+        self._dw_f = self._dw_f + a * (dw - self._dw_f)
+        alpha = _v3(c.k_p) * e - _v3(c.k_d) * self._dw_f + _v3(c.k_ff) * w_ref_B
+        frozen = np.zeros(3, dtype=bool)
+        if integrate:
+            d_int = inertia_B @ (_v3(c.k_i) * e) * dt
+            if unallocated_torque_B is not None:
+                u = _v3(unallocated_torque_B)
+                if np.all(np.isfinite(u)):
+                    # Torque short of demand in the direction this increment pushes: hold.
+                    frozen = ((u > c.aw_threshold_Nm) & (d_int > 0)) | ((u < -c.aw_threshold_Nm) & (d_int < 0))
+                    d_int = np.where(frozen, 0.0, d_int)
+            lim = _v3(c.int_lim_Nm)
+            self._int = np.clip(self._int + d_int, -lim, lim)
+        torque = inertia_B @ alpha + self._int
+        return RateOutput(torque, e, self._int.copy(), frozen)
+
+
+def interpolate_rates(t_us: np.ndarray, w_B: np.ndarray, now_us: int) -> np.ndarray | None:
+    """The NMPC's predicted body rates at now_us (linear, held beyond the ends); None if
+    the plan carries no rate trajectory."""
+    t_us = np.asarray(t_us)
+    w_B = np.asarray(w_B, dtype=float)
+    if t_us.size == 0 or w_B.ndim != 2 or w_B.shape[0] != t_us.size or w_B.shape[1] != 3:
+        return None
+    if t_us.size == 1 or now_us <= t_us[0]:
+        return w_B[0].copy()
+    if now_us >= t_us[-1]:
+        return w_B[-1].copy()
+    k = int(np.searchsorted(t_us, now_us, side="right")) - 1
+    t0, t1 = float(t_us[k]), float(t_us[k + 1])
+    s = (now_us - t0) / (t1 - t0) if t1 > t0 else 0.0
+    return w_B[k] + s * (w_B[k + 1] - w_B[k])

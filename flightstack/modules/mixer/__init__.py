@@ -1,0 +1,1 @@
+"""Mixer (rate loop + control allocation + motor outputs) and failure detector modules."""

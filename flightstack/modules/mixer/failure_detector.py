@@ -1,0 +1,44 @@
+"""FailureDetectorModule: wires IMU, state, motor commands and injections to the FDI core."""
+from __future__ import annotations
+
+from flightstack.bus import Bus
+from flightstack.lib.failure_detector.failure_detector import FailureDetector, FailureDetectorInputs
+from flightstack.model.m4 import M4Model
+from flightstack.modules.mixer.config import failure_detector_config
+from flightstack.params import ParamStore
+from flightstack.topics import (ActuatorMotors, ArmingState, FailureInjection, SensorImu, VehicleLandDetected,
+                                VehicleState, VehicleStatus)
+
+
+class FailureDetectorModule:
+    name = "failure_detector"
+    rate_hz = 250.0
+
+    def __init__(self, bus: Bus, params: ParamStore, model: M4Model, **opts):
+        self.bus, self.params, self.model = bus, params, model
+        self.core = FailureDetector(model, self.rate_hz, failure_detector_config(params))
+        self._generation = params.generation
+        self._imu = bus.subscribe(SensorImu, maxlen=32)
+        self._motors = bus.subscribe(ActuatorMotors, maxlen=32)
+        self._injections = bus.subscribe(FailureInjection, maxlen=16)
+
+    def update_params(self) -> None:
+        if self.params.generation != self._generation:
+            self._generation = self.params.generation
+            self.core.configure(failure_detector_config(self.params))
+
+    def update(self, now_us: int) -> None:
+        self.update_params()
+        b = self.bus
+        vs = b.latest(VehicleStatus)
+        ld = b.latest(VehicleLandDetected)
+        inp = FailureDetectorInputs(
+            imu=list(self._imu.drain()), state=b.latest(VehicleState),
+            motor_commands=[(m.timestamp_us, m.T) for m in self._motors.drain()],
+            armed=vs is not None and vs.arming_state == ArmingState.ARMED,
+            landed=bool(ld.landed) if ld is not None else False,
+            injections=list(self._injections.drain()))
+        status, texts = self.core.step(now_us, inp)
+        b.publish(status)
+        for t in texts:
+            b.publish(t)
