@@ -32,7 +32,7 @@ class EstimatorConfig:
     acc_b_noise: float = 0.002
     abl_lim: float = 0.4
     gbias_init: float = 0.01
-    abias_init: float = 0.05
+    abias_init: float = 0.02
     gps_p_noise: float = 0.05
     gps_v_noise: float = 0.03
     baro_noise: float = 0.05
@@ -123,11 +123,8 @@ class Estimator:
         for i in range(3):
             self._H_gps[i, IP + i] = 1.0
             self._H_gps[3 + i, IV + i] = 1.0
-        self._H_baro = np.zeros((1, N_STATES))
-        self._H_baro[0, IP + 2] = -1.0
-        self._H_baro[0, IBH] = 1.0
-        self._R_baro = np.array([[config.baro_noise ** 2]])
-        self._H_mag = np.zeros((1, N_STATES))
+        self._r_baro = config.baro_noise ** 2
+        self._H_mag = np.zeros(N_STATES)
 
     # ---- public ------------------------------------------------------------------------------
     @property
@@ -210,23 +207,27 @@ class Estimator:
             self._align(t, still_all=not forced)
 
     def _align(self, t_us: int, still_all: bool) -> None:
+        """Tilt from the mean specific force, heading from the mean field, gyro bias from the
+        mean rate; the initial covariance carries how those errors are correlated."""
         cfg = self.cfg
         f = self._al_acc / self._al_n
         roll = math.atan2(-f[1], -f[2])
         pitch = math.atan2(f[0], math.hypot(f[1], f[2]))
         q_tilt = euler_to_quat(roll, pitch, 0.0)
-        yaw_var = math.radians(5.0) ** 2
+        k = np.zeros(2)  # heading error per tilt error (NED x, y), through the field's dip
         if self._al_nmag > 0:
             m_h = quat_to_dcm(q_tilt) @ (self._al_mag / self._al_nmag)
             yaw = wrap_pi(self._decl - math.atan2(m_h[1], m_h[0]))
-            yaw_var = (cfg.mag_noise / max(math.hypot(m_h[0], m_h[1]), 0.05)) ** 2 / self._al_nmag \
-                + math.radians(1.0) ** 2
+            h = max(math.hypot(m_h[0], m_h[1]), 0.02)
+            yaw_sd = cfg.mag_noise / h / math.sqrt(self._al_nmag) + math.radians(0.05)
+            c, s_ = math.cos(yaw), math.sin(yaw)
+            m_N = np.array([c * m_h[0] - s_ * m_h[1], s_ * m_h[0] + c * m_h[1], m_h[2]])
+            k = np.array([m_N[0] * m_N[2], m_N[1] * m_N[2]]) / h ** 2
         else:
-            yaw, yaw_var = 0.0, math.pi ** 2
+            yaw, yaw_sd = 0.0, math.pi
         q = euler_to_quat(roll, pitch, yaw)
         R = quat_to_dcm(q)
-        bg = self._al_gyr / self._al_n if still_all else np.zeros(3)
-        bg = np.clip(bg, -0.2, 0.2)
+        bg = np.clip(self._al_gyr / self._al_n if still_all else np.zeros(3), -0.2, 0.2)
         P = np.zeros(N_STATES)
         gps = self._al_gps
         p = np.zeros(3)
@@ -242,21 +243,23 @@ class Estimator:
         if self._al_nbaro:
             bh = self._al_baro / self._al_nbaro - self.projection.ref_alt_m + p[2]
         P[IV:IV + 3] = 0.1 ** 2 if still_all else 2.0 ** 2
-        tilt_var = math.radians(0.3) ** 2 if still_all else math.radians(10.0) ** 2
-        P[ITH:ITH + 3] = (tilt_var, tilt_var, yaw_var)
-        gb_sd = max(cfg.gyr_noise / math.sqrt(self._al_n), 1e-3) if still_all else cfg.gbias_init
+        gb_sd = max(cfg.gyr_noise / math.sqrt(self._al_n), 1e-4) if still_all else cfg.gbias_init
         P[IBG:IBG + 3] = gb_sd ** 2
-        P[IBA:IBA + 3] = cfg.abias_init ** 2
         P[IBH] = (3 * cfg.baro_noise) ** 2 + 1.0
         self.ekf.initialise(t_us, p, np.zeros(3), q, bg, np.zeros(3), bh, P)
-        if still_all:
-            # the accelerometer bias hides in the levelled tilt: seed that correlation
-            M = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]) @ R / GRAVITY
-            Pba = cfg.abias_init ** 2
-            Pk = self.ekf.kf.P
-            Pk[ITH:ITH + 3, ITH:ITH + 3] += Pba * M @ M.T
-            Pk[ITH:ITH + 3, IBA:IBA + 3] = Pba * M
-            Pk[IBA:IBA + 3, ITH:ITH + 3] = Pba * M.T
+        # Attitude and accel bias errors from independent sources s = [db_a (3), levelling
+        # noise (2), heading noise (1)]: a body accel bias tilts the levelled attitude by
+        # b/g, and the heading from the field inherits tilt errors through the dip.
+        tilt_sd = math.radians(0.05) if still_all else math.radians(10.0)
+        J = np.zeros((6, 6))
+        J[3:6, 0:3] = np.eye(3)  # db_a
+        J[0:2, 0:3] = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]) @ R / GRAVITY if still_all else 0.0
+        J[0:2, 3:5] = np.eye(2)
+        J[2, :] = k @ J[0:2, :]
+        J[2, 5] = 1.0
+        Ps = np.diag([cfg.abias_init ** 2] * 3 + [tilt_sd ** 2] * 2 + [yaw_sd ** 2])
+        idx = [ITH, ITH + 1, ITH + 2, IBA, IBA + 1, IBA + 2]
+        self.ekf.kf.P[np.ix_(idx, idx)] = J @ Ps @ J.T
         self.aligned = True
         self.aligned_us = t_us
         self.converged_since_us = None
@@ -332,7 +335,7 @@ class Estimator:
                 self.first_vel_reject_us = ts
         if rows:
             H = self._H_gps[rows]
-            ekf.fuse(ts, y[rows], H, np.diag(Rd[rows]), gate=1e9)
+            ekf.fuse(ts, y[rows], H, np.diag(Rd[rows]), gate=None)
         # consistently refused while fresh: the filter is wrong, not the GPS (PX4 does the same)
         reset_us = cfg.gps_reset_s * 1e6
         if r_pos > 1.0 and ts - self.last_gps_hpos_fused_us > reset_us:
@@ -359,10 +362,10 @@ class Estimator:
             self.counts["stale"] += 1
             return
         h = b.alt_m - self.projection.ref_alt_m
-        y = np.array([h - (-st[0][2] + self.ekf.bh)])
-        res = self.ekf.fuse(ts, y, self._H_baro, self._R_baro, self.cfg.baro_gate)
-        self._set_ratio("hgt", res.test_ratio, ts)
-        if not res.accepted:
+        y = h - (-float(st[0][2]) + self.ekf.bh)
+        ok, ratio = self.ekf.fuse_scalar(ts, y, _H_BARO, self._r_baro, self.cfg.baro_gate)
+        self._set_ratio("hgt", ratio, ts)
+        if not ok:
             self.counts["baro"] += 1
 
     # ---- magnetometer (heading only) ---------------------------------------------------------
@@ -383,20 +386,22 @@ class Estimator:
         R = quat_to_dcm(st[2])
         m_N = R @ mb
         h = math.hypot(m_N[0], m_N[1])
-        c0, c1, c2 = R[0, 0], R[1, 0], R[2, 0]
-        d = c0 * c0 + c1 * c1
-        if h < 0.02 or d < 0.05:  # no horizontal field, or pitched near 90 deg: yaw undefined
+        if h < 0.02:  # no horizontal field: no heading
             return
-        y = np.array([wrap_pi(self._decl - math.atan2(m_N[1], m_N[0]))])
-        H = self._H_mag
-        H[0, ITH:ITH + 3] = (-c0 * c2 / d, -c1 * c2 / d, 1.0)
-        res = self.ekf.fuse(ts, y, H, np.array([[(self.cfg.mag_noise / h) ** 2]]), self.cfg.hdg_gate)
-        self._set_ratio("mag", res.test_ratio, ts)
-        if not res.accepted:
+        y = wrap_pi(self._decl - math.atan2(m_N[1], m_N[0]))
+        # y is the azimuth error of the field seen through the estimated attitude; with the
+        # NED attitude error it depends on tilt too, by the field's dip (tan I ~ 2 here)
+        h2 = h * h
+        Hm = self._H_mag
+        Hm[ITH:ITH + 3] = (-m_N[0] * m_N[2] / h2, -m_N[1] * m_N[2] / h2, 1.0)
+        ok, ratio = self.ekf.fuse_scalar(ts, y, Hm, (self.cfg.mag_noise / h) ** 2, self.cfg.hdg_gate)
+        self._set_ratio("mag", ratio, ts)
+        if not ok:
             self.counts["mag"] += 1
 
     def _on_joints(self, j: JointEncoders) -> None:
-        if not all(np.all(np.isfinite(a)) for a in (j.phi, j.psi, j.phi_rate, j.psi_rate)):
+        if not math.isfinite(sum(j.phi.tolist()) + sum(j.psi.tolist()) + sum(j.phi_rate.tolist())
+                             + sum(j.psi_rate.tolist())):
             self.counts["nonfinite"] += 1
             return
         self.joints = j
@@ -451,6 +456,10 @@ class Estimator:
             gyro_bias_B=np.array(ekf.bg), accel_bias_B=np.array(ekf.ba),
             rejected_count=self.rejected_count, gps_fix=fix)
         return state, status
+
+
+_H_BARO = np.zeros(N_STATES)  # baro height = -p_z + offset
+_H_BARO[IP + 2], _H_BARO[IBH] = -1.0, 1.0
 
 
 def _order(s) -> tuple[int, int]:

@@ -27,6 +27,7 @@ from filterpy.kalman import KalmanFilter
 from flightstack.lib.rotation import quat_to_dcm
 
 N_STATES = 16
+_NEVER = -(2 ** 62)
 IP, IV, ITH, IBG, IBA, IBH = 0, 3, 6, 9, 12, 15
 GRAVITY = 9.81
 
@@ -72,8 +73,8 @@ class InertialEkf:
         self.bh = 0.0
         self.w_B = [0.0, 0.0, 0.0]  # bias-corrected rate of the last sample
         self.a_N = [0.0, 0.0, 0.0]  # kinematic acceleration of the last sample
-        self._buf = np.zeros((self.BUFFER_LEN, 11))  # t_us, p, v, q
-        self._buf[:, 0] = -1e18
+        self._buf = np.zeros((self.BUFFER_LEN, 11))  # ring of t_us, p, v, q
+        self._buf_t = [_NEVER] * self.BUFFER_LEN  # the same times as a list: fast to scan
         self._head = 0
         self._n_predict = 0
         self.repairs = 0  # covariance repairs (should stay 0)
@@ -117,7 +118,7 @@ class InertialEkf:
         self.bh = float(bh)
         self.kf.x = np.zeros((N_STATES, 1))
         self.kf.P = np.diag(np.asarray(P_diag, float))
-        self._buf[:, 0] = -1e18
+        self._buf_t = [_NEVER] * self.BUFFER_LEN
         self._push()
 
     @property
@@ -192,88 +193,120 @@ class InertialEkf:
         self._push()
 
     def _push(self) -> None:
-        self._head = (self._head + 1) % self.BUFFER_LEN
-        self._buf[self._head] = (self.t_us, *self.p, *self.v, *self.q)
+        h = self._head = (self._head + 1) % self.BUFFER_LEN
+        self._buf_t[h] = self.t_us
+        self._buf[h] = (self.t_us, *self.p, *self.v, *self.q)
 
     # ---- buffered states --------------------------------------------------------------------
+    def _newest_at_or_before(self, t_us: int) -> int:
+        """Ring index of the newest buffered state with time <= t_us, or -1."""
+        tl, n, i = self._buf_t, self.BUFFER_LEN, self._head
+        for _ in range(n):
+            if tl[i] <= t_us:
+                return i if tl[i] != _NEVER else -1
+            i = i - 1 if i else n - 1
+        return -1
+
     def state_at(self, t_us: int):
-        """(p, v, q) of the buffered nominal state nearest to t_us, or None if too old."""
+        """(p, v, q) of the nominal state at t_us, interpolated in the buffer; None if too old."""
         if t_us >= self.t_us:
             return np.array(self.p), np.array(self.v), np.array(self.q)
-        t = self._buf[:, 0]
-        older = t <= t_us
-        if not older.any():
+        i = self._newest_at_or_before(t_us)
+        if i < 0:
             return None
-        i = int(np.argmax(np.where(older, t, -np.inf)))  # newest row at or before t_us
-        j = (i + 1) % self.BUFFER_LEN
-        row = self._buf[i]
-        if j != (self._head + 1) % self.BUFFER_LEN and self._buf[j, 0] > t_us:
-            nxt = self._buf[j]
-            a = (t_us - row[0]) / (nxt[0] - row[0])
-            pv = row[1:7] * (1 - a) + nxt[1:7] * a
-            q = row[7:11] * (1 - a) + nxt[7:11] * a
-            if np.dot(row[7:11], nxt[7:11]) < 0:
-                q = row[7:11] * (1 - a) - nxt[7:11] * a
-            return pv[:3], pv[3:], q / np.linalg.norm(q)
-        return row[1:4].copy(), row[4:7].copy(), row[7:11].copy()
+        j = (i + 1) % self.BUFFER_LEN  # exists and is newer than t_us (i is not the head)
+        r0, r1 = self._buf[i], self._buf[j]
+        a = (t_us - r0[0]) / (r1[0] - r0[0])
+        x = r0[1:11] + a * (r1[1:11] - r0[1:11])
+        q = x[6:10]
+        return x[0:3], x[3:6], q / math.sqrt(float(q @ q))
 
     # ---- measurement update -----------------------------------------------------------------
     def innovation_variance(self, H: np.ndarray, R: np.ndarray) -> np.ndarray:
         return H @ self.kf.P @ H.T + R
 
-    def fuse(self, t_sample_us: int, y: np.ndarray, H: np.ndarray, R: np.ndarray, gate: float,
+    def fuse(self, t_sample_us: int, y: np.ndarray, H: np.ndarray, R: np.ndarray, gate: float | None,
              force: bool = False) -> FusionResult:
-        """Gate and fuse innovation y = z - h(x(t_sample)) with Jacobian H (rows of 16)."""
-        S = self.innovation_variance(H, R)
-        ratios = y * y / (gate * gate * np.diag(S))
-        ratio = float(ratios.max())
-        if not (ratio <= 1.0 or force):
-            return FusionResult(False, ratio, y)
+        """Gate and fuse innovation y = z - h(x(t_sample)) with Jacobian H (rows of 16),
+        through filterpy's KalmanFilter.update (Joseph form). gate=None: gated by the caller."""
+        ratio = 0.0
+        if gate is not None:
+            S = self.innovation_variance(H, R)
+            ratio = float((y * y / (gate * gate * np.diag(S))).max())
+            if not (ratio <= 1.0 or force):
+                return FusionResult(False, ratio, y)
         kf = self.kf
         kf.x = np.zeros((N_STATES, 1))
-        kf.update(y.reshape(-1, 1), R=R, H=H)  # Joseph-form update of kf.P
+        kf.update(y.reshape(-1, 1), R=R, H=H)
         self._inject(kf.x[:, 0], t_sample_us)
         kf.x[:] = 0.0
         return FusionResult(True, ratio, y)
 
+    def fuse_scalar(self, t_sample_us: int, y: float, H: np.ndarray, r: float,
+                    gate: float) -> tuple[bool, float]:
+        """One scalar measurement (H a dense row of 16): the same Joseph-form update as
+        filterpy's KalmanFilter.update, written out for one row because filterpy spends
+        ~25 us of bookkeeping on a 1x16 H. Returns (accepted, test ratio)."""
+        P = self.kf.P
+        u = P @ H  # P H^T
+        s = float(H @ u) + r  # H P H^T + R
+        ratio = y * y / (gate * gate * s)
+        if not ratio <= 1.0:
+            return False, ratio
+        K = u / s
+        A = self._I - K[:, None] * H[None, :]
+        self.kf.P = A @ P @ A.T + r * (K[:, None] * K[None, :])  # (I-KH) P (I-KH)^T + K R K^T
+        self._inject(K * y, t_sample_us)
+        return True, ratio
+
     def _inject(self, dx: np.ndarray, t_sample_us: int) -> None:
-        if not np.all(np.isfinite(dx)):
+        d = dx.tolist()
+        if not math.isfinite(sum(d)):
             self.repairs += 1
             return
-        dp, dv, dth = dx[IP:IP + 3], dx[IV:IV + 3], dx[ITH:ITH + 3]
-        dq = np.array([1.0, 0.5 * dth[0], 0.5 * dth[1], 0.5 * dth[2]])
-        dq /= np.linalg.norm(dq)
-        L = _left_matrix(dq)
-        self.p = [a + b for a, b in zip(self.p, dp.tolist())]
-        self.v = [a + b for a, b in zip(self.v, dv.tolist())]
-        q = L @ np.array(self.q)
-        q /= np.linalg.norm(q)
-        self.q = q.tolist()
-        lim_g, lim_a = self.noise.gyro_bias_limit, self.noise.accel_bias_limit
-        self.bg = [min(lim_g, max(-lim_g, a + b)) for a, b in zip(self.bg, dx[IBG:IBG + 3].tolist())]
-        self.ba = [min(lim_a, max(-lim_a, a + b)) for a, b in zip(self.ba, dx[IBA:IBA + 3].tolist())]
-        self.bh += float(dx[IBH])
-        # the same correction for every buffered state newer than the measurement
-        newer = self._buf[:, 0] >= t_sample_us
-        if newer.any():
-            b = self._buf[newer]
-            b[:, 1:4] += dp
-            b[:, 4:7] += dv
-            qs = b[:, 7:11] @ L.T
-            b[:, 7:11] = qs / np.linalg.norm(qs, axis=1, keepdims=True)
-            self._buf[newer] = b
-        # reset Jacobian of the multiplicative attitude error (NED frame): G = I + [dth/2]x
-        G = np.eye(3) + 0.5 * _skew(dth)
-        P = self.kf.P
-        P[ITH:ITH + 3, :] = G @ P[ITH:ITH + 3, :]
-        P[:, ITH:ITH + 3] = P[:, ITH:ITH + 3] @ G.T
-        self.kf.P = 0.5 * (P + P.T)
+        p, v = self.p, self.v
+        self.p = [p[0] + d[0], p[1] + d[1], p[2] + d[2]]
+        self.v = [v[0] + d[3], v[1] + d[4], v[2] + d[5]]
+        # q <- exp(dtheta) * q (NED-frame error)
+        ex, ey, ez = 0.5 * d[6], 0.5 * d[7], 0.5 * d[8]
+        ew = 1.0 / math.sqrt(1.0 + ex * ex + ey * ey + ez * ez)
+        ex, ey, ez = ex * ew, ey * ew, ez * ew
+        qw, qx, qy, qz = self.q
+        nw = ew * qw - ex * qx - ey * qy - ez * qz
+        nx = ew * qx + ex * qw + ey * qz - ez * qy
+        ny = ew * qy - ex * qz + ey * qw + ez * qx
+        nz = ew * qz + ex * qy - ey * qx + ez * qw
+        inv = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+        self.q = [nw * inv, nx * inv, ny * inv, nz * inv]
+        lg, la = self.noise.gyro_bias_limit, self.noise.accel_bias_limit
+        bg, ba = self.bg, self.ba
+        self.bg = [min(lg, max(-lg, bg[i] + d[IBG + i])) for i in range(3)]
+        self.ba = [min(la, max(-la, ba[i] + d[IBA + i])) for i in range(3)]
+        self.bh += d[IBH]
+        if t_sample_us >= self.t_us:
+            self._buf[self._head] = (self.t_us, *self.p, *self.v, *self.q)
+        else:  # the same correction for every buffered state since the measurement
+            h = self._head
+            i = self._newest_at_or_before(t_sample_us - 1)
+            i = (h + 1) % self.BUFFER_LEN if i < 0 else i + 1  # first row at or after t_sample
+            LT = _left_matrix((ew, ex, ey, ez)).T
+            for seg in ((slice(i, h + 1),) if i <= h else (slice(i, None), slice(0, h + 1))):
+                b = self._buf[seg]  # a view: corrected in place
+                b[:, 1:7] += dx[IP:IV + 3]
+                b[:, 7:11] = b[:, 7:11] @ LT  # unit dq: norms are kept
+        if ex * ex + ey * ey + ez * ez > 2.5e-7:
+            # reset Jacobian of the multiplicative attitude error: G = I + [dtheta/2]x; below
+            # 1 mrad it changes P by < 1e-3 relative, so it is skipped (as ekf2 always does)
+            G = np.eye(3) + _skew((ex, ey, ez))
+            P = self.kf.P
+            P[ITH:ITH + 3, :] = G @ P[ITH:ITH + 3, :]
+            P[:, ITH:ITH + 3] = P[:, ITH:ITH + 3] @ G.T
 
     # ---- resets -----------------------------------------------------------------------------
     def reset_position(self, p_N: np.ndarray, var: np.ndarray, idx=(0, 1, 2)) -> None:
         """Jump position components to a measurement; decorrelate them (PX4 resetHorizontalPosition)."""
         shift = np.zeros(3)
-        for i in idx:
+        for i in idx:  # (the buffer shifts with it: rows of never-set times are never read)
             shift[i] = float(p_N[i]) - self.p[i]
             self.p[i] = float(p_N[i])
         self._buf[:, 1:4] += shift
