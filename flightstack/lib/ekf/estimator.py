@@ -48,7 +48,7 @@ class EstimatorConfig:
     req_eph: float = 3.0
     req_epv: float = 5.0
     req_nsats: int = 6
-    eph_max: float = 1.0
+    eph_max: float = 0.5
     evh_max: float = 1.0
     epv_max: float = 2.0
     gps_reset_s: float = 3.0
@@ -82,6 +82,7 @@ MAG_MAX = 4.0  # gauss
 ALIGN_TIME_US = 1_000_000
 ALIGN_FORCE_US = 5_000_000  # align anyway (with wide tilt variance) if never still this long
 GPS_TIMEOUT_US = 1_000_000
+IMU_TIMEOUT_US = 100_000
 CONVERGE_HOLD_US = 1_000_000
 TILT_STD_MAX = math.radians(3.0)
 YAW_STD_MAX = math.radians(5.0)
@@ -106,6 +107,7 @@ class Estimator:
         self.gps_fix = 0
         self.aligned_us = 0
         self.converged_since_us = None
+        self._pos_ok = self._vel_ok = False
         self.joints: JointEncoders | None = None
         self.last_imu_us = None
         self.counts = {"nonfinite": 0, "stale": 0, "gps_pos": 0, "gps_hgt": 0, "gps_vel": 0,
@@ -263,6 +265,7 @@ class Estimator:
         self.aligned = True
         self.aligned_us = t_us
         self.converged_since_us = None
+        self._pos_ok = self._vel_ok = False
         if gps is not None:
             self.last_gps_hpos_fused_us = self.last_gps_vel_fused_us = gps.timestamp_sample_us
 
@@ -427,18 +430,29 @@ class Estimator:
             return None, EstimatorStatus(timestamp_us=now_us, rejected_count=self.rejected_count, gps_fix=fix)
         ekf = self.ekf
         eph, epv, evh, tilt_sd, yaw_sd = self.stds()
-        att_ok = tilt_sd < TILT_STD_MAX
-        vel_ok = self.gps_aiding and evh < cfg.evh_max
-        pos_ok = self.gps_aiding and eph < cfg.eph_max
-        hgt_ok = epv < cfg.epv_max
-        lp = self.ratio_lp
-        healthy = (att_ok and vel_ok and pos_ok and hgt_ok and yaw_sd < YAW_STD_MAX
-                   and max(lp.values()) < TEST_RATIO_CONVERGED)
-        if not healthy:
-            self.converged_since_us = None
-        elif self.converged_since_us is None:
-            self.converged_since_us = now_us
-        converged = healthy and now_us - self.converged_since_us >= CONVERGE_HOLD_US
+        imu_ok = now_us - ekf.t_us <= IMU_TIMEOUT_US  # no IMU: nothing is propagated any more
+        att_ok = imu_ok and tilt_sd < TILT_STD_MAX
+        # validity with hysteresis: lost above the threshold, back below 80 % of it
+        self._vel_ok = imu_ok and self.gps_aiding and evh < cfg.evh_max * (1.0 if self._vel_ok else 0.8)
+        self._pos_ok = imu_ok and self.gps_aiding and eph < cfg.eph_max * (1.0 if self._pos_ok else 0.8)
+        vel_ok, pos_ok = self._vel_ok, self._pos_ok
+        hgt_ok = imu_ok and epv < cfg.epv_max
+        # Converged (for the arming checks): every estimate valid, heading known and the
+        # filtered innovation test ratios low, for CONVERGE_HOLD_US. It then latches until
+        # the filter is re-initialised or the attitude is lost: a transient (a GPS outlier, an
+        # outage) shows in the validity flags and test ratios, not as "not converged".
+        if self.converged_since_us == -1:
+            converged = att_ok
+        else:
+            healthy = (att_ok and vel_ok and pos_ok and hgt_ok and yaw_sd < YAW_STD_MAX
+                       and max(self.ratio_lp.values()) < TEST_RATIO_CONVERGED)
+            if not healthy:
+                self.converged_since_us = None
+            elif self.converged_since_us is None:
+                self.converged_since_us = now_us
+            converged = healthy and now_us - self.converged_since_us >= CONVERGE_HOLD_US
+            if converged:
+                self.converged_since_us = -1  # latched
         j = self.joints
         z4 = np.zeros(4)
         state = VehicleState(

@@ -126,9 +126,10 @@ class CoordinatedTurnMotion(Motion):
                  accel_s: float = 5.0, turn_start_s: float = 9.0, ramp_s: float = 0.6):
         self.speed, self.t_acc, self.accel_s = speed, self.rest_s, accel_s
         self.t_turn, self.ramp = turn_start_s, ramp_s
-        # chi_dot = W * (rc(t_turn) - rc(t_turn + hold)); total angle W * (hold + ramp)
+        # chi_dot = W * (rc(t_turn) - rc(t_turn + hold)): up over ramp_s, down over ramp_s,
+        # the turn lasts hold + ramp_s = turn_s and its angle is W * hold
         self.hold = turn_s - ramp_s
-        self.W = math.radians(turn_deg) / (self.hold + ramp_s)
+        self.W = math.radians(turn_deg) / self.hold
         self._build_grid()
 
     def _heading(self, t):

@@ -34,7 +34,7 @@ PARAMS = [
     Param("EKF2_REQ_EPV", FLOAT, 5.0, 0.5, 100.0, "m", "Required EPV to use GPS"),
     Param("EKF2_REQ_NSATS", INT32, 6, 4, 12, "", "Required satellite count to use GPS"),
     # health (ours)
-    Param("M4_EKF_EPH_MAX", FLOAT, 1.0, 0.1, 100.0, "m", "position_valid drops when the horizontal position std exceeds this"),
+    Param("M4_EKF_EPH_MAX", FLOAT, 0.5, 0.1, 100.0, "m", "position_valid drops when the horizontal position std exceeds this"),
     Param("M4_EKF_EVH_MAX", FLOAT, 1.0, 0.05, 100.0, "m/s", "velocity_valid drops when the velocity std exceeds this"),
     Param("M4_EKF_EPV_MAX", FLOAT, 2.0, 0.1, 100.0, "m", "height_valid drops when the vertical position std exceeds this"),
     Param("M4_EKF_GPS_RST", FLOAT, 3.0, 0.5, 60.0, "s", "Reset position/velocity to GPS after this long of continuous GPS rejection"),
