@@ -3,9 +3,9 @@ the resume record), summary.json (success rate, breakdowns, worst cases with the
 that replays each).
 
 CSV columns: run_id, status (passed|failed|error), passed, seed, duration_s, error, then
-the swept scenario parameters, then the metrics of the first finished run; metrics that
-appear only later go into the final `extra` column as JSON. Re-reading takes the last row
-of each run id.
+the swept scenario parameters as `set:<key>`, then every metric any run returned (sorted).
+A row that brings a metric not seen before rewrites the file once with the wider header
+(atomically: temp file + rename). Re-reading takes the last row of each run id.
 """
 from __future__ import annotations
 
@@ -75,38 +75,43 @@ class ResultsCsv:
         row["run_id"] = raw["run_id"]
         row["error"] = raw.get("error", "")
         row["overrides"] = {k[4:]: parse_cell(v) for k, v in raw.items() if k.startswith("set:")}
-        metrics = {k: parse_cell(v) for k, v in raw.items()
-                   if k not in BASE and not k.startswith("set:") and k != "extra" and v != ""}
-        if raw.get("extra"):
-            metrics.update(json.loads(raw["extra"]))
-        row["metrics"] = metrics
+        row["metrics"] = {k: parse_cell(v) for k, v in raw.items()
+                          if k not in BASE and not k.startswith("set:") and v != ""}
         return row
 
-    def write(self, row: dict) -> None:
-        if self.header is None:
-            metric_keys = sorted(row.get("metrics", {}))
-            self.header = BASE + [f"set:{k}" for k in ["scenario"] + self.override_keys] + metric_keys + ["extra"]
-        known = set(self.header)
+    def _line(self, row: dict) -> list[str]:
         values = {k: row.get(k) for k in BASE}
         values.update({f"set:{k}": v for k, v in row.get("overrides", {}).items()})
-        extra = {}
-        for k, v in row.get("metrics", {}).items():
-            if k in known and k not in BASE and not k.startswith("set:") and k != "extra":
-                values[k] = v
-            else:
-                extra[k] = v
-        values["extra"] = extra or None
-        line = [_cell(values.get(k)) for k in self.header]
-        new = not self.path.exists() or self.path.stat().st_size == 0
+        values.update(row.get("metrics", {}))
+        return [_cell(values.get(k)) for k in self.header]
+
+    def write(self, row: dict) -> None:
+        """Append one finished run and flush it to disk before returning."""
+        stored = {**{k: row.get(k) for k in BASE}, "overrides": row.get("overrides", {}),
+                  "metrics": row.get("metrics", {})}
+        new_keys = sorted(set(stored["metrics"]) - set(self.header or ()))
+        if self.header is None or new_keys:
+            old = self.header or BASE + [f"set:{k}" for k in ["scenario"] + self.override_keys]
+            self.header = old + new_keys
+            self.rows[row["run_id"]] = stored
+            self._rewrite()
+            return
+        self.rows[row["run_id"]] = stored
         with open(self.path, "a", newline="") as f:
-            w = csv.writer(f)
-            if new:
-                w.writerow(self.header)
-            w.writerow(line)
+            csv.writer(f).writerow(self._line(stored))
             f.flush()
             os.fsync(f.fileno())
-        self.rows[row["run_id"]] = {**{k: row.get(k) for k in BASE}, "overrides": row.get("overrides", {}),
-                                    "metrics": row.get("metrics", {})}
+
+    def _rewrite(self) -> None:
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        with open(tmp, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(self.header)
+            for r in self.rows.values():
+                w.writerow(self._line(r))
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, self.path)
 
 
 def _fmt_value(v: Any) -> str:
