@@ -37,7 +37,10 @@ def run_ray(address: str, runner: str, specs: Iterable[RunSpec], on_result: Call
         ray.init(address=address, runtime_env=env, log_to_driver=False, include_dashboard=False,
                  logging_level="ERROR", ignore_reinit_error=True)
     except Exception as e:
-        raise CampaignError(f"cannot connect to the Ray cluster at {address!r}: {type(e).__name__}: {e}") from None
+        hint = ("" if os.environ.get("RAY_AUTH_MODE") else
+                " (a cluster with token authentication needs RAY_AUTH_MODE=token and its token)")
+        raise CampaignError(f"cannot connect to the Ray cluster at {address!r}: "
+                            f"{type(e).__name__}: {e}{hint}") from None
     remote = ray.remote(num_cpus=1, max_retries=0)(_task)
     try:
         cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
