@@ -34,10 +34,10 @@ ROW_NAMES = ("roll", "pitch", "yaw", "collective", "lateral_1", "lateral_2")
 @dataclass(frozen=True)
 class AllocatorConfig:
     # Residual weights: per (N m)^2 for torques, per N^2 for forces.
-    w_roll_pitch: float = 1e4
-    w_collective: float = 1e2
-    w_yaw: float = 1e1
-    w_lateral: float = 1e-1
+    w_roll_pitch: float = 1e7
+    w_collective: float = 1e3
+    w_yaw: float = 1e2
+    w_lateral: float = 1e-3
     w_regulariser: float = 1e-6  # per N^2 of distance from t_pref
     eps: float = 1e-7  # OSQP absolute and relative tolerance
     max_iter: int = 400

@@ -28,44 +28,50 @@ class MassProperties:
     point_leg: np.ndarray  # [P] leg index
 
 
-def _axis_inertia(i_axial: float, i_perp: float, e: np.ndarray) -> np.ndarray:
-    return i_perp * np.eye(3) + (i_axial - i_perp) * np.outer(e, e)
+_FORE = np.array(LEG_FORE, dtype=float)
+_SIDE = np.array(LEG_SIDE, dtype=float)
 
 
 def mass_properties(model: M4Model, phi: np.ndarray, psi: np.ndarray,
                     mass_model: str = "plant") -> MassProperties:
+    """Vectorised over the legs (this runs twice per 250 Hz tick)."""
     if mass_model not in MASS_MODELS:
         raise ValueError(f"mass_model must be one of {MASS_MODELS}, got {mass_model!r}")
+    phi = np.asarray(phi, dtype=float)
+    psi = np.asarray(psi, dtype=float)
     L = model.leg_length_m
-    masses, rs, drs, legs = [], [], [], []
+    sp, cp = np.sin(phi), np.cos(phi)
+    e_leg = np.zeros((N_ROTORS, 3))  # leg directions
+    e_leg[:, 0], e_leg[:, 2] = _FORE * cp, sp
+    de_leg = np.zeros((N_ROTORS, 3))
+    de_leg[:, 0], de_leg[:, 2] = -_FORE * sp, cp
+    hip = np.zeros((N_ROTORS, 3))
+    hip[:, 0], hip[:, 1] = _FORE * model.hip_x_m, _SIDE * model.hip_y_m
     I_rot = np.array(model.body_inertia_kgm2, dtype=float)
-    for i in range(N_ROTORS):
-        fore, side = LEG_FORE[i], LEG_SIDE[i]
-        sp, cp = math.sin(phi[i]), math.cos(phi[i])
-        e_leg = np.array([fore * cp, 0.0, sp])
-        de_leg = np.array([-fore * sp, 0.0, cp])
-        hip = np.array([fore * model.hip_x_m, side * model.hip_y_m, 0.0])
-        if mass_model == "plant":
-            ml, mr = model.leg_link_mass_kg, model.rotor_mass_kg
-            parts = ((ml, L / 2), (mr, L))
-            rl = model.rotor_thickness_m / 2  # sitl.urdf.leg_radius_m
-            I_rot += _axis_inertia(ml * rl * rl / 2, ml * (3 * rl * rl + L * L) / 12, e_leg)
-            ss, cs = math.sin(psi[i]), math.cos(psi[i])
-            n = np.array([cs * fore * sp, -side * ss, -cs * cp])
-            R, h = model.rotor_radius_m, model.rotor_thickness_m
-            I_rot += _axis_inertia(mr * R * R / 2, mr * (3 * R * R + h * h) / 12, n)
-        else:
-            parts = ((model.leg_mass_kg, L),)
-        for m, s in parts:
-            masses.append(m)
-            rs.append(hip + s * e_leg)
-            drs.append(s * de_leg)
-            legs.append(i)
-    m_pts = np.array(masses)
-    r = np.array(rs)
+    eye = np.eye(3)
+    if mass_model == "plant":
+        ml, mr = model.leg_link_mass_kg, model.rotor_mass_kg
+        s = np.array([L / 2, L])
+        m_pts = np.repeat([[ml, mr]], N_ROTORS, axis=0).ravel()  # leg 0 link, leg 0 rotor, ...
+        rl = model.rotor_thickness_m / 2  # sitl.urdf.leg_radius_m
+        i_ax, i_pp = ml * rl * rl / 2, ml * (3 * rl * rl + L * L) / 12
+        I_rot = I_rot + N_ROTORS * i_pp * eye + (i_ax - i_pp) * (e_leg.T @ e_leg)
+        ss, cs = np.sin(psi), np.cos(psi)
+        n = np.empty((N_ROTORS, 3))  # rotor axes, as m4.rotor_geometry
+        n[:, 0], n[:, 1], n[:, 2] = cs * _FORE * sp, -_SIDE * ss, -cs * cp
+        R, h = model.rotor_radius_m, model.rotor_thickness_m
+        i_ax, i_pp = mr * R * R / 2, mr * (3 * R * R + h * h) / 12
+        I_rot = I_rot + N_ROTORS * i_pp * eye + (i_ax - i_pp) * (n.T @ n)
+    else:
+        s = np.array([L])
+        m_pts = np.full(N_ROTORS, model.leg_mass_kg)
+    k = s.size
+    r = (hip[:, None, :] + s[None, :, None] * e_leg[:, None, :]).reshape(-1, 3)
+    dr = (s[None, :, None] * de_leg[:, None, :]).reshape(-1, 3)
+    legs = np.repeat(np.arange(N_ROTORS), k)
     m_tot = model.body_mass_kg + float(m_pts.sum())
-    c = (m_pts[:, None] * r).sum(axis=0) / m_tot
-    r2 = np.einsum("pi,pi->p", r, r)
-    I_O = I_rot + np.eye(3) * float(m_pts @ r2) - np.einsum("p,pi,pj->ij", m_pts, r, r)
-    I_c = I_O - m_tot * (float(c @ c) * np.eye(3) - np.outer(c, c))
-    return MassProperties(m_tot, c, I_c, m_pts, r, np.array(drs), np.array(legs))
+    mr_ = m_pts[:, None] * r
+    c = mr_.sum(axis=0) / m_tot
+    I_O = I_rot + eye * float((mr_ * r).sum()) - mr_.T @ r
+    I_c = I_O - m_tot * (float(c @ c) * eye - np.outer(c, c))
+    return MassProperties(m_tot, c, I_c, m_pts, r, dr, legs)

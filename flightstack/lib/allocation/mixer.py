@@ -87,7 +87,7 @@ class Mixer:
         return self.allocator.fallback_count
 
     def _mass(self, phi: np.ndarray, psi: np.ndarray):
-        key = (phi.round(4).tobytes(), psi.round(4).tobytes())
+        key = (np.round(phi, 3).tobytes(), np.round(psi, 3).tobytes())  # 0.06 deg: COM moves < 0.1 mm
         if key != self._posture_key:
             self._mp = mass_properties(self.model, phi, psi, self.config.mass_model)
             self._posture_key = key

@@ -90,6 +90,8 @@ class EffectivenessEstimator:
         self.innovation = np.zeros(6)
         self.nis = 0.0
         self.updates = 0
+        self._posture_key = None
+        self._posture = None
         self._reset_signal()
 
     def _reset_signal(self) -> None:
@@ -119,14 +121,18 @@ class EffectivenessEstimator:
     def _sample_terms(self, accel_B, gyro_B, phi, psi, phi_rate):
         """Measured [tau_c; F] pieces at one sample and the regressor B_c diag(T)."""
         md = self.model
-        mp = mass_properties(md, phi, psi, self.config.mass_model)
+        key = (np.round(phi, 3).tobytes(), np.round(psi, 3).tobytes())  # 0.06 deg
+        if key != self._posture_key:
+            self._posture_key = key
+            mp = mass_properties(md, phi, psi, self.config.mass_model)
+            self._posture = (mp, shift_moments(effectiveness_matrix(md, phi, psi), mp.com_B))
+        mp, B_c = self._posture
         w = gyro_B
         rdot = mp.point_dr_dphi * phi_rate[mp.point_leg][:, None]
         cdot = (mp.point_mass_kg[:, None] * rdot).sum(axis=0) / mp.mass_kg
         Pi = np.cross(w, mp.com_B) + cdot
         rel = np.cross(mp.point_r_B - mp.com_B, rdot - cdot)
         H = mp.inertia_com_B @ w + (mp.point_mass_kg[:, None] * rel).sum(axis=0)
-        B_c = shift_moments(effectiveness_matrix(md, phi, psi), mp.com_B)
         return dict(m=mp.mass_kg, f=accel_B, w=w, Pi=Pi, H=H, B_c=B_c)
 
     def step(self, dt_s: float, accel_B: np.ndarray, gyro_B: np.ndarray, phi: np.ndarray, psi: np.ndarray,
