@@ -97,6 +97,19 @@ class ParamValueRaw(mav.MAVLink_param_value_message):
         return self._pack(mav_, self.crc_extra, payload, force_mavlink1=force_mavlink1)
 
 
+class ParamSetRaw(mav.MAVLink_param_set_message):
+    """PARAM_SET with the 4 value bytes given exactly (GCS side of byte-wise INT32)."""
+
+    def __init__(self, target_system, target_component, param_id: bytes, raw_value: bytes, param_type):
+        super().__init__(target_system, target_component, param_id, struct.unpack("<f", raw_value)[0], param_type)
+        self.raw_value = raw_value
+
+    def pack(self, mav_, force_mavlink1=False):
+        payload = self.raw_value + struct.pack("<BB16sB", self.target_system, self.target_component,
+                                               self._param_id_raw, self.param_type)
+        return self._pack(mav_, self.crc_extra, payload, force_mavlink1=force_mavlink1)
+
+
 MSG_ID_PROTOCOL_VERSION = 300
 
 

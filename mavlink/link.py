@@ -208,4 +208,10 @@ def open_client(url: str, source_system: int = 255, source_component: int = 190)
     mavutil = _mavutil()
     conn = mavutil.mavlink_connection(url, source_system=source_system,
                                       source_component=source_component, robust_parsing=True)
+    port = getattr(conn, "port", None)
+    if isinstance(port, socket.socket) and port.type == socket.SOCK_DGRAM:
+        try:  # 50 Hz streams fill the default buffer in a second if the caller is busy
+            port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        except OSError:
+            pass
     return conn
