@@ -95,3 +95,14 @@ def test_not_toml_is_refused(tmp_path):
         load(str(f))
     with pytest.raises(CampaignError, match="cannot read"):
         load(str(tmp_path / "missing.toml"))
+
+
+def test_example_campaigns_are_valid():
+    from sitl.campaign.sweep import validate_plan
+    examples = sorted(Path(__file__).parents[3].joinpath("sitl", "campaign", "examples").glob("*.toml"))
+    assert examples
+    for f in examples:
+        c = load(str(f))
+        plan = c.expand()
+        validate_plan(c, plan)
+        assert len(plan) == c.runs

@@ -1,0 +1,62 @@
+"""Campaign throughput: the same small fixed campaign at 1 and at 2 local workers, in one
+run (DESIGN §7: `campaign` -> runs_per_min_1, runs_per_min_2). Runs use the CPU-bound
+stand-in runner (sitl.campaign.standin: the real pybullet plant, `duration_s` of sim each),
+so the figure measures the campaign machinery plus plant stepping, not the full stack.
+Wall time includes starting the worker processes, as a real campaign pays it."""
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from pathlib import Path
+
+RUNS = 24
+SIM_S = 3.0
+
+CAMPAIGN = f"""
+[campaign]
+name = "bench"
+scenario = "stage2-hover"
+runner = "sitl.campaign.standin:run_case"
+runs = {RUNS}
+seed = 1
+[sweep]
+"fault.rotor" = [1, 2, 3, 4]
+"fault.time_s" = {{min = 0.5, max = 2.5}}
+"fault.lost_fraction" = [0.33, 0.66]
+"duration_s" = {SIM_S}
+"""
+
+
+def _one(workers: int, tmp: Path) -> dict:
+    from sitl.campaign.campaign import run_campaign
+
+    f = tmp / "bench.toml"
+    f.write_text(CAMPAIGN)
+    t0 = time.perf_counter()
+    s = run_campaign(str(f), out_dir=tmp / f"w{workers}", workers=workers, progress=False, plots=False)
+    wall = time.perf_counter() - t0
+    if s["runs_completed"] != RUNS or s["errors"]:
+        raise RuntimeError(f"bench campaign at {workers} workers: {s['errors']} errors, "
+                           f"{s['runs_completed']}/{RUNS} runs")
+    return {"wall_s": round(wall, 2), "runs_per_min": round(RUNS / wall * 60, 1), "mean_run_s": s["mean_run_s"]}
+
+
+def run() -> dict:
+    with tempfile.TemporaryDirectory(prefix="m4-bench-campaign-") as d:
+        one = _one(1, Path(d))
+        two = _one(2, Path(d))
+    return {
+        "runs_per_min_1": one["runs_per_min"],
+        "runs_per_min_2": two["runs_per_min"],
+        "speedup": round(two["runs_per_min"] / one["runs_per_min"], 2),
+        "runs": RUNS, "sim_s_per_run": SIM_S, "runner": "sitl.campaign.standin:run_case",
+        "wall_s_1": one["wall_s"], "wall_s_2": two["wall_s"],
+        "mean_run_s_1": one["mean_run_s"], "mean_run_s_2": two["mean_run_s"],
+        "cpu_count": os.cpu_count(),
+    }
+
+
+if __name__ == "__main__":
+    import json
+    print(json.dumps(run()))
