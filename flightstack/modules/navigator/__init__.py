@@ -1,0 +1,3 @@
+from flightstack.modules.navigator.module import NavigatorModule
+
+__all__ = ["NavigatorModule"]
