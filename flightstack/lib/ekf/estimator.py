@@ -31,7 +31,6 @@ class EstimatorConfig:
     gyr_b_noise: float = 0.0002
     acc_b_noise: float = 0.002
     abl_lim: float = 0.4
-    gbias_init: float = 0.01
     abias_init: float = 0.02
     gps_p_noise: float = 0.05
     gps_v_noise: float = 0.03
@@ -55,7 +54,7 @@ class EstimatorConfig:
 
     PARAM_NAMES = {
         "gyr_noise": "EKF2_GYR_NOISE", "acc_noise": "EKF2_ACC_NOISE", "gyr_b_noise": "EKF2_GYR_B_NOISE",
-        "acc_b_noise": "EKF2_ACC_B_NOISE", "abl_lim": "EKF2_ABL_LIM", "gbias_init": "EKF2_GBIAS_INIT",
+        "acc_b_noise": "EKF2_ACC_B_NOISE", "abl_lim": "EKF2_ABL_LIM",
         "abias_init": "EKF2_ABIAS_INIT", "gps_p_noise": "EKF2_GPS_P_NOISE", "gps_v_noise": "EKF2_GPS_V_NOISE",
         "baro_noise": "EKF2_BARO_NOISE", "mag_noise": "EKF2_MAG_NOISE", "mag_decl_deg": "EKF2_MAG_DECL",
         "gps_p_gate": "EKF2_GPS_P_GATE", "gps_v_gate": "EKF2_GPS_V_GATE", "baro_gate": "EKF2_BARO_GATE",
@@ -80,7 +79,6 @@ ACCEL_MAX = 300.0  # m/s^2 (about 30 g)
 GYRO_MAX = 40.0  # rad/s (about 2300 deg/s)
 MAG_MAX = 4.0  # gauss
 ALIGN_TIME_US = 1_000_000
-ALIGN_FORCE_US = 5_000_000  # align anyway (with wide tilt variance) if never still this long
 GPS_TIMEOUT_US = 1_000_000
 IMU_TIMEOUT_US = 100_000
 CONVERGE_HOLD_US = 1_000_000
@@ -198,17 +196,16 @@ class Estimator:
             self._align_reset(t)
         still = (abs(math.sqrt(acc[0] ** 2 + acc[1] ** 2 + acc[2] ** 2) - GRAVITY) < 1.5
                  and math.sqrt(gyr[0] ** 2 + gyr[1] ** 2 + gyr[2] ** 2) < 0.2)
-        forced = t - self._align_first_us >= ALIGN_FORCE_US
-        if not still and not forced:
+        if not still:  # only a still vehicle aligns: the mean specific force is then -g
             self._align_reset(t)
             return
         self._al_n += 1
         self._al_acc += acc
         self._al_gyr += gyr
-        if t - self._al_t0 >= ALIGN_TIME_US and self._al_n >= 50 and (self._al_nmag > 0 or forced):
-            self._align(t, still_all=not forced)
+        if t - self._al_t0 >= ALIGN_TIME_US and self._al_n >= 50 and self._al_nmag > 0:
+            self._align(t)
 
-    def _align(self, t_us: int, still_all: bool) -> None:
+    def _align(self, t_us: int) -> None:
         """Tilt from the mean specific force, heading from the mean field, gyro bias from the
         mean rate; the initial covariance carries how those errors are correlated."""
         cfg = self.cfg
@@ -229,7 +226,7 @@ class Estimator:
             yaw, yaw_sd = 0.0, math.pi
         q = euler_to_quat(roll, pitch, yaw)
         R = quat_to_dcm(q)
-        bg = np.clip(self._al_gyr / self._al_n if still_all else np.zeros(3), -0.2, 0.2)
+        bg = np.clip(self._al_gyr / self._al_n, -0.2, 0.2)
         P = np.zeros(N_STATES)
         gps = self._al_gps
         p = np.zeros(3)
@@ -244,18 +241,18 @@ class Estimator:
         bh = 0.0
         if self._al_nbaro:
             bh = self._al_baro / self._al_nbaro - self.projection.ref_alt_m + p[2]
-        P[IV:IV + 3] = 0.1 ** 2 if still_all else 2.0 ** 2
-        gb_sd = max(cfg.gyr_noise / math.sqrt(self._al_n), 1e-4) if still_all else cfg.gbias_init
+        P[IV:IV + 3] = 0.1 ** 2
+        gb_sd = max(cfg.gyr_noise / math.sqrt(self._al_n), 1e-4)
         P[IBG:IBG + 3] = gb_sd ** 2
         P[IBH] = (3 * cfg.baro_noise) ** 2 + 1.0
         self.ekf.initialise(t_us, p, np.zeros(3), q, bg, np.zeros(3), bh, P)
         # Attitude and accel bias errors from independent sources s = [db_a (3), levelling
         # noise (2), heading noise (1)]: a body accel bias tilts the levelled attitude by
         # b/g, and the heading from the field inherits tilt errors through the dip.
-        tilt_sd = math.radians(0.05) if still_all else math.radians(10.0)
+        tilt_sd = math.radians(0.05)
         J = np.zeros((6, 6))
         J[3:6, 0:3] = np.eye(3)  # db_a
-        J[0:2, 0:3] = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]) @ R / GRAVITY if still_all else 0.0
+        J[0:2, 0:3] = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]) @ R / GRAVITY
         J[0:2, 3:5] = np.eye(2)
         J[2, :] = k @ J[0:2, :]
         J[2, 5] = 1.0
@@ -393,11 +390,13 @@ class Estimator:
             return
         y = wrap_pi(self._decl - math.atan2(m_N[1], m_N[0]))
         # y is the azimuth error of the field seen through the estimated attitude; with the
-        # NED attitude error it depends on tilt too, by the field's dip (tan I ~ 2 here)
+        # NED attitude error it depends on tilt too, by the field's dip (tan I ~ 2 here). H
+        # says so, but the update is heading-only: tilt gets no correction from the field.
         h2 = h * h
         Hm = self._H_mag
         Hm[ITH:ITH + 3] = (-m_N[0] * m_N[2] / h2, -m_N[1] * m_N[2] / h2, 1.0)
-        ok, ratio = self.ekf.fuse_scalar(ts, y, Hm, (self.cfg.mag_noise / h) ** 2, self.cfg.hdg_gate)
+        ok, ratio = self.ekf.fuse_scalar(ts, y, Hm, (self.cfg.mag_noise / h) ** 2, self.cfg.hdg_gate,
+                                         frozen=_TILT)
         self._set_ratio("mag", ratio, ts)
         if not ok:
             self.counts["mag"] += 1
@@ -472,6 +471,7 @@ class Estimator:
         return state, status
 
 
+_TILT = slice(ITH, ITH + 2)
 _H_BARO = np.zeros(N_STATES)  # baro height = -p_z + offset
 _H_BARO[IP + 2], _H_BARO[IBH] = -1.0, 1.0
 

@@ -243,10 +243,12 @@ class InertialEkf:
         return FusionResult(True, ratio, y)
 
     def fuse_scalar(self, t_sample_us: int, y: float, H: np.ndarray, r: float,
-                    gate: float) -> tuple[bool, float]:
+                    gate: float, frozen: slice | None = None) -> tuple[bool, float]:
         """One scalar measurement (H a dense row of 16): the same Joseph-form update as
         filterpy's KalmanFilter.update, written out for one row because filterpy spends
-        ~25 us of bookkeeping on a 1x16 H. Returns (accepted, test ratio)."""
+        ~25 us of bookkeeping on a 1x16 H. `frozen` states get no correction (a "consider"
+        update: their uncertainty still counts in S, and Joseph form keeps P exact for the
+        modified gain). Returns (accepted, test ratio)."""
         P = self.kf.P
         u = P @ H  # P H^T
         s = float(H @ u) + r  # H P H^T + R
@@ -254,6 +256,8 @@ class InertialEkf:
         if not ratio <= 1.0:
             return False, ratio
         K = u / s
+        if frozen is not None:
+            K[frozen] = 0.0
         A = self._I - K[:, None] * H[None, :]
         self.kf.P = A @ P @ A.T + r * (K[:, None] * K[None, :])  # (I-KH) P (I-KH)^T + K R K^T
         self._inject(K * y, t_sample_us)

@@ -12,7 +12,6 @@ PARAMS = [
     Param("EKF2_GYR_B_NOISE", FLOAT, 0.0002, 0.0, 0.01, "rad/s^2", "Process noise for gyro bias prediction"),
     Param("EKF2_ACC_B_NOISE", FLOAT, 0.002, 0.0, 0.05, "m/s^3", "Process noise for accelerometer bias prediction"),
     Param("EKF2_ABL_LIM", FLOAT, 0.4, 0.0, 0.8, "m/s^2", "Accelerometer bias learning limit"),
-    Param("EKF2_GBIAS_INIT", FLOAT, 0.01, 0.0, 0.2, "rad/s", "1-sigma gyro bias uncertainty at switch-on (before ground alignment)"),
     Param("EKF2_ABIAS_INIT", FLOAT, 0.02, 0.0, 0.5, "m/s^2", "1-sigma accelerometer bias uncertainty at switch-on"),
     # measurement noise
     Param("EKF2_GPS_P_NOISE", FLOAT, 0.05, 0.01, 10.0, "m", "Minimum GPS horizontal position noise (eph is used when larger)"),
