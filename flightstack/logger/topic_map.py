@@ -72,7 +72,8 @@ def _gps(m, c):
 def _alloc(m, c):
     tq, f = m.unallocated_torque_B.tolist(), m.unallocated_force_B.tolist()
     return (max(map(abs, tq)) < 1e-3, max(map(abs, f)) < 1e-3, *tq, *f,
-            *(int(s) for s in m.saturated), m.fallback_count)
+            *(int(s) for s in m.saturated), m.fallback_count, m.handled_motor_failure_mask,
+            m.rejected_count)
 
 
 _LPOS = ("float x;float y;float z;float vx;float vy;float vz;float ax;float ay;float az;"
@@ -128,8 +129,8 @@ TOPICS: tuple[LoggedTopic, ...] = (
       "uint32_t failed_count;float dt_s",
       lambda m, c: (m.timestamp_sample_us, m.solve_time_us, m.status, m.cost, m.iterations,
                     m.failed_count, m.dt_s)),
-    L(t.NmpcPlan, "nmpc_setpoint", "float[4] thrust;float[4] phi_acc;float[4] psi_acc",
-      lambda m, c: (*m.T.tolist(), *m.phi_acc.tolist(), *m.psi_acc.tolist())),
+    L(t.NmpcPlan, "nmpc_setpoint", "float[4] thrust;float[4] phi_acc;float[4] psi_acc;float[4] eta",
+      lambda m, c: (*m.T.tolist(), *m.phi_acc.tolist(), *m.psi_acc.tolist(), *m.eta.tolist())),
     L(t.JointCommand, "joint_setpoint", "float[4] phi_acc;float[4] psi_acc",
       lambda m, c: (*m.phi_acc.tolist(), *m.psi_acc.tolist())),
     L(t.ActuatorMotors, "actuator_motors", "float[4] control;float[4] thrust",
@@ -138,7 +139,8 @@ TOPICS: tuple[LoggedTopic, ...] = (
       lambda m, c: (4, *m.pwm_us.tolist())),
     L(t.ControlAllocatorStatus, "control_allocator_status",
       "bool torque_setpoint_achieved;bool thrust_setpoint_achieved;float[3] unallocated_torque;"
-      "float[3] unallocated_thrust;int8_t[4] actuator_saturation;uint32_t fallback_count", _alloc),
+      "float[3] unallocated_thrust;int8_t[4] actuator_saturation;uint32_t fallback_count;"
+      "uint16_t handled_motor_failure_mask;uint32_t rejected_count", _alloc),
     L(t.FailureDetectorStatus, "failure_detector_status",
       "bool fd_roll;bool fd_pitch;bool fd_motor;uint16_t motor_failure_mask;uint16_t motor_stop_mask;"
       "float[4] effectiveness",
@@ -154,6 +156,14 @@ TOPICS: tuple[LoggedTopic, ...] = (
                     m.armed_time_us, m.takeoff_time_us)),
     L(t.VehicleLandDetected, "vehicle_land_detected", "bool landed;bool maybe_landed;uint8_t landed_state",
       lambda m, c: (m.landed, m.maybe_landed, m.landed_state)),
+    L(t.NavigatorStatus, "navigator_status",
+      "uint8_t nav_state;uint8_t setpoint_type;bool mission_valid;bool takeoff_done;bool landing",
+      lambda m, c: (m.nav_state, m.setpoint_type, m.mission_valid, m.takeoff_done, m.landing)),
+    L(t.NavigatorCommand, "navigator_command",
+      "uint32_t command;double param1;double param2;double param3;double param4;double param5;"
+      "double param6;double param7;uint8_t frame",
+      lambda m, c: (m.command, m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7,
+                    m.frame)),
     L(t.MissionResult, "mission_result",
       "int32_t seq_reached;uint16_t seq_current;uint16_t seq_total;uint8_t mission_state;bool finished;"
       "uint32_t mission_id",

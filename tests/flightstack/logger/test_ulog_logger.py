@@ -162,3 +162,34 @@ def test_bad_values_never_reach_the_control_path(tmp_path):
     assert len(r.dataset("vehicle_attitude")["timestamp"]) == 2
     assert r.logged_strings()[0][2] == "still logging"
     assert bus.taps == []  # close detached the tap
+
+
+def test_every_mapped_topic_packs(tmp_path):
+    """One message of every topic in the map: nothing dropped, every ULog name present."""
+    from flightstack.logger.topic_map import TOPICS
+    z3, z4 = np.zeros(3), np.zeros(4)
+    ts = 1000
+    msgs = [
+        _truth(ts), t.SensorImu(ts, ts, z3, z3), t.SensorGps(ts, ts, 47.39, 8.54, 488.0, z3),
+        t.SensorBaro(ts, ts, 488.0), t.SensorMag(ts, ts, np.array([0.2, 0.0, 0.4])),
+        t.JointEncoders(ts, ts, z4, z4, z4, z4), t.VehicleState(ts, ts, z3, z3, Q, z3), t.EstimatorStatus(ts),
+        t.ReferenceTrajectory(ts, np.array([ts]), np.zeros((1, 3)), np.zeros((1, 3)), np.array([np.nan])),
+        t.NmpcPlan(ts, ts, z4, z4, z4), t.JointCommand(ts, z4, z4), t.ActuatorMotors(ts, z4, z4),
+        t.ControlAllocatorStatus(ts), t.FailureDetectorStatus(ts), t.VehicleStatus(ts),
+        t.VehicleCommand(ts, 22), t.VehicleCommandAck(ts, 22, 0), t.HomePosition(ts, 47.39, 8.54, 488.0),
+        t.VehicleLandDetected(ts), t.MissionResult(ts), t.ManualControl(ts), t.OffboardSetpoint(ts),
+        t.BatteryStatus(ts, 24.0, 10.0, 0.9), t.GcsHeartbeat(ts), t.RotorFault(ts, np.ones(4)),
+        t.Mission(ts, 0, (t.MissionItem(0, 6, 16),)), t.FailureInjection(ts, 101, 1, 4),
+        t.NavigatorStatus(ts), t.NavigatorCommand(ts, 22),
+    ]
+    bus = Bus()
+    log = UlogLogger(str(tmp_path / "all.ulg"), None)
+    log.attach(bus)
+    for m in msgs:
+        bus.publish(m)
+    log.close()
+    assert log.dropped == 0
+    r = read_ulog(tmp_path / "all.ulg")
+    assert set(r.topics()) == {row.name for row in TOPICS}
+    traj = r.dataset("trajectory_setpoint")
+    assert np.isnan(traj["acceleration[0]"][0]) and traj["position[2]"][0] == 0.0  # no feed-forward given
