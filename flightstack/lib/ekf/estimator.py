@@ -204,6 +204,7 @@ class Estimator:
         self._al_gyr += gyr
         if t - self._al_t0 >= ALIGN_TIME_US and self._al_n >= 50 and self._al_nmag > 0:
             self._align(t)
+            self.ekf.w_B = [g - b for g, b in zip(gyr, self.ekf.bg)]
 
     def _align(self, t_us: int) -> None:
         """Tilt from the mean specific force, heading from the mean field, gyro bias from the
