@@ -41,7 +41,9 @@ class AllocatorConfig:
     w_regulariser: float = 1e-6  # per N^2 of distance from t_pref
     eps: float = 1e-7  # OSQP absolute and relative tolerance
     max_iter: int = 400
-    time_limit_s: float = 2e-3  # OSQP time limit per solve (0 = none)
+    # OSQP wall-clock limit per solve (0 = none). Off by default: a wall-clock limit would make
+    # lockstep SITL runs depend on machine load; max_iter bounds the work deterministically.
+    time_limit_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -88,8 +90,12 @@ class ControlAllocator:
         if self._solver is not None and (config.eps, config.max_iter, config.time_limit_s) != (
                 self.config.eps, self.config.max_iter, self.config.time_limit_s):
             self._solver.update_settings(eps_abs=config.eps, eps_rel=config.eps, max_iter=config.max_iter,
-                                         time_limit=config.time_limit_s)
+                                         time_limit=self._osqp_time_limit(config))
         self.config = config
+
+    @staticmethod
+    def _osqp_time_limit(c: AllocatorConfig) -> float:
+        return c.time_limit_s if c.time_limit_s > 0 else 1e10  # OSQP's own "no limit"
 
     # ---- problem data -------------------------------------------------------------------
     @staticmethod
@@ -122,7 +128,7 @@ class ControlAllocator:
         s = osqp.OSQP()
         s.setup(P, q, sp.identity(n, format="csc"), np.zeros(n), u, verbose=False,
                 eps_abs=c.eps, eps_rel=c.eps, max_iter=c.max_iter, polishing=False,
-                warm_starting=True, time_limit=c.time_limit_s, check_termination=5,
+                warm_starting=True, time_limit=self._osqp_time_limit(c), check_termination=5,
                 adaptive_rho=True, scaling=10)
         self._solver = s
         # osqp >= 1.0 keeps the compiled solver in `_solver`; calling it directly skips ~40 us
