@@ -1,0 +1,191 @@
+"""The NMPC as a pure step(now_us, inputs) -> NmpcPlan core (no clock, no bus).
+
+Per tick: pack the state, sample the reference on the horizon, bound the thrust by the
+fault information, solve (RTI, or IPOPT for the baselines), publish the first inputs and the
+predicted trajectory. Bad input (non-finite state or reference) never reaches the solver:
+the last plan is held (shifted to now) and status = 3. A failed solve also holds the last
+plan, status = 2 and failed_count + 1. Disarmed: zero thrust, zero joint acceleration, and
+the warm start is dropped.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from flightstack.lib.nmpc.config import NmpcConfig
+from flightstack.lib.nmpc.disturbance import DisturbanceObserver
+from flightstack.lib.nmpc.ocp import HorizonReference, Ocp
+from flightstack.lib.nmpc.rti import FAILED, RtiSolver, SolveResult
+from flightstack.lib.rotation import quat_to_euler
+from flightstack.model.m4 import M4Model
+from flightstack.topics import NmpcPlan, ReferenceTrajectory, VehicleState
+
+log = logging.getLogger(__name__)
+
+STATUS_OK, STATUS_MAX_ITER, STATUS_HELD, STATUS_BAD_INPUT = 0, 1, 2, 3
+
+
+def _finite(*arrays) -> bool:
+    return all(np.all(np.isfinite(np.asarray(a, dtype=float))) for a in arrays)
+
+
+def sample_reference(ref: ReferenceTrajectory, t_us: np.ndarray) -> HorizonReference:
+    """Linear interpolation of a ReferenceTrajectory at t_us (held beyond its ends)."""
+    ts = np.asarray(ref.t_us, dtype=float)
+    p = np.asarray(ref.p_N, dtype=float).reshape(-1, 3)
+    v = np.asarray(ref.v_N, dtype=float).reshape(-1, 3)
+    yaw = np.asarray(ref.yaw_rad, dtype=float).reshape(-1)
+    t = np.asarray(t_us, dtype=float)
+    if ts.size == 1:
+        n = t.size
+        return HorizonReference(np.tile(p[0], (n, 1)), np.tile(v[0], (n, 1)), np.full(n, yaw[0]))
+    P = np.column_stack([np.interp(t, ts, p[:, i]) for i in range(3)])
+    V = np.column_stack([np.interp(t, ts, v[:, i]) for i in range(3)])
+    fin = np.isfinite(yaw)
+    if fin.all():
+        Y = np.interp(t, ts, np.unwrap(yaw))
+    elif fin.any():
+        Y = np.interp(t, ts[fin], np.unwrap(yaw[fin]))
+        # NaN (yaw free) wherever the nearest sample is NaN
+        nearest = np.clip(np.searchsorted(ts, t), 0, ts.size - 1)
+        Y[~fin[nearest]] = np.nan
+    else:
+        Y = np.full(t.size, np.nan)
+    return HorizonReference(P, V, Y)
+
+
+class NmpcController:
+    def __init__(self, model: M4Model, config: NmpcConfig, solver: str = "rti",
+                 backend: str = "auto", cc: str | None = None):
+        self.model, self.cfg = model, config
+        self.ocp = Ocp(model, config)
+        if solver == "rti":
+            self.solver = RtiSolver(self.ocp, backend=backend, cc=cc)
+        elif solver == "ipopt":
+            from flightstack.lib.nmpc.ipopt import IpoptSolver
+            self.solver = IpoptSolver(self.ocp)
+        else:
+            raise ValueError(f"solver must be 'rti' or 'ipopt', got {solver!r}")
+        self.observer = (DisturbanceObserver(self.ocp, cc=cc) if config.fault_info == "disturbance"
+                         else None)
+        self.failed_count = 0
+        self.bad_input_count = 0
+        self._last: SolveResult | None = None
+        self._last_t_us: int | None = None
+        self._last_plan: NmpcPlan | None = None
+        self._prev_t_us: int | None = None
+        self._hold: tuple[np.ndarray, float] | None = None
+        self.last_result: SolveResult | None = None
+
+    # ---- helpers ---------------------------------------------------------------------------
+    def state_vector(self, s: VehicleState) -> np.ndarray:
+        return self.ocp.rom.state(s.p_N, quat_to_euler(np.asarray(s.q_NB, dtype=float)), s.phi, s.psi,
+                                  s.v_N, s.w_B, s.phi_rate, s.psi_rate)
+
+    def reset(self) -> None:
+        self.solver.reset()
+        self._last = None
+        self._last_t_us = None
+        self._prev_t_us = None
+        self._hold = None
+        if self.observer is not None:
+            self.observer.reset()
+
+    def _zero_plan(self, now_us: int, sample_us: int) -> NmpcPlan:
+        return NmpcPlan(timestamp_us=now_us, timestamp_sample_us=sample_us, T=np.zeros(4),
+                        phi_acc=np.zeros(4), psi_acc=np.zeros(4), dt_s=self.cfg.dt_s,
+                        failed_count=self.failed_count)
+
+    def _plan(self, now_us: int, sample_us: int, res: SolveResult, status: int, k0: int = 0,
+              solve_time_us: int = 0) -> NmpcPlan:
+        L, N = self.ocp.L, self.ocp.N
+        X, U = res.X, res.U
+        k0 = min(k0, N - 1)
+        u0 = U[k0]
+        psi_acc = u0[L.psi_acc] if L.full else np.zeros(4)
+        t_nodes = now_us + np.round(1e6 * (self.ocp.t_nodes - self.ocp.t_nodes[k0])).astype(np.int64)
+        return NmpcPlan(
+            timestamp_us=now_us, timestamp_sample_us=sample_us,
+            T=u0[L.T].copy(), phi_acc=u0[L.phi_acc].copy(), psi_acc=np.asarray(psi_acc, dtype=float).copy(),
+            dt_s=self.cfg.dt_s, t_us=t_nodes, w_B=X[:, L.w].copy(), euler=X[:, L.eul].copy(),
+            T_plan=U[:, L.T].copy(), phi_plan=X[:, L.phi].copy(),
+            psi_plan=X[:, L.psi].copy() if L.full else np.zeros((N + 1, 4)),
+            status=status, solve_time_us=int(solve_time_us), cost=float(res.cost),
+            iterations=int(res.iterations), failed_count=self.failed_count)
+
+    def _held(self, now_us: int, sample_us: int, status: int) -> NmpcPlan:
+        """The last good plan, advanced to now (or zero thrust if there is none)."""
+        if self._last is None:
+            return replace(self._zero_plan(now_us, sample_us), status=status)
+        age = (now_us - self._last_t_us) * 1e-6
+        k = int(np.searchsorted(self.ocp.t_nodes, age, side="right") - 1)
+        return self._plan(now_us, sample_us, self._last, status, k0=max(k, 0))
+
+    # ---- the tick ------------------------------------------------------------------------
+    def step(self, now_us: int, state: VehicleState | None, reference: ReferenceTrajectory | None,
+             effectiveness: np.ndarray | None = None, armed: bool = True) -> NmpcPlan:
+        sample_us = state.timestamp_sample_us if state is not None else now_us
+        if not armed:
+            self.reset()
+            plan = self._zero_plan(now_us, sample_us)
+            self._last_plan = plan
+            return plan
+        if state is None or not _finite(state.p_N, state.v_N, state.q_NB, state.w_B, state.phi,
+                                        state.psi, state.phi_rate, state.psi_rate):
+            return self._bad(now_us, sample_us)
+        x0 = self.state_vector(state)
+        t_us = now_us + 1e6 * self.ocp.t_nodes
+        if reference is None:
+            # no reference: hold where we were when it went missing
+            if self._hold is None:
+                self._hold = (x0[self.ocp.L.p].copy(), float(x0[self.ocp.yaw_index]))
+            href = HorizonReference.hold(self._hold[0], self._hold[1], self.ocp.N + 1)
+        else:
+            self._hold = None
+            try:
+                href = sample_reference(reference, t_us)
+            except (ValueError, TypeError):
+                return self._bad(now_us, sample_us)
+            if not href.is_finite():
+                return self._bad(now_us, sample_us)
+        eta = None
+        if effectiveness is not None and self.cfg.fault_info == "effectiveness":
+            eta = np.asarray(effectiveness, dtype=float)
+            if eta.shape != (4,) or not np.all(np.isfinite(eta)):
+                eta = None  # a broken estimate is no information, not a reason to stop
+        lbu, ubu = self.ocp.input_bounds(eta)
+        Xref, Uref, Qw = self.ocp.reference(x0, href, ubu)
+        if self.observer is not None:
+            F, tau = self.observer.update(now_us, x0)
+            P = self.ocp.params(F, tau)
+        else:
+            P = self.ocp.params()
+        elapsed = 0.0 if self._prev_t_us is None else (now_us - self._prev_t_us) * 1e-6
+        t0 = time.perf_counter()
+        res = self.solver.solve(x0, Xref, Uref, Qw, lbu, ubu, P, elapsed)
+        solve_us = int(1e6 * (time.perf_counter() - t0))
+        self._prev_t_us = now_us
+        self.last_result = res
+        ok = res.status != FAILED and _finite(res.U, res.X)
+        if ok:
+            # inputs leave here inside their bounds, whatever the solver tolerances did
+            np.clip(res.U, lbu, ubu, out=res.U)
+            self._last, self._last_t_us = res, now_us
+            plan = self._plan(now_us, sample_us, res, res.status, solve_time_us=solve_us)
+        else:
+            self.failed_count += 1
+            plan = self._held(now_us, sample_us, STATUS_HELD)
+            plan = replace(plan, solve_time_us=solve_us, failed_count=self.failed_count)
+        if self.observer is not None:
+            self.observer.applied(now_us, x0, plan, P)
+        self._last_plan = plan
+        return plan
+
+    def _bad(self, now_us: int, sample_us: int) -> NmpcPlan:
+        self.bad_input_count += 1
+        plan = self._held(now_us, sample_us, STATUS_BAD_INPUT)
+        self._last_plan = plan
+        return plan

@@ -1,0 +1,174 @@
+"""The optimal control problem both solvers share: weights, bounds, references, grid.
+
+Cost   sum_k |x_k - xref_k|^2_Q + |u_k - uref_k|^2_R  (terminal Q scaled), halved.
+Bounds thrust in [0, T_max * eta_i] (the delivered thrust; eta from the fault information),
+       joint accelerations in [-a_max, a_max]                                  (hard)
+       roll/pitch in [-tilt_max, tilt_max], joint angles in [min, max], and in sagittal-only
+       mode phi_front + phi_rear <= pair_max per side                          (soft)
+The soft constraints carry a quadratic slack penalty so the QP is never infeasible.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from flightstack.lib.nmpc.config import NmpcConfig
+from flightstack.model.m4 import LEG_FORE, LEG_SIDE, N_ROTORS, M4Model
+from flightstack.model.rom import N_PARAM, Rom
+
+
+@dataclass
+class HorizonReference:
+    """Reference sampled on the NMPC grid (k = 0..N): position, velocity, yaw (NaN = free)."""
+
+    p_N: np.ndarray  # [N+1, 3]
+    v_N: np.ndarray  # [N+1, 3]
+    yaw: np.ndarray  # [N+1]
+
+    @classmethod
+    def hold(cls, p_N, yaw: float, n: int) -> "HorizonReference":
+        p = np.tile(np.asarray(p_N, dtype=float), (n, 1))
+        return cls(p, np.zeros((n, 3)), np.full(n, float(yaw)))
+
+    def is_finite(self) -> bool:
+        return bool(np.all(np.isfinite(self.p_N)) and np.all(np.isfinite(self.v_N))
+                    and not np.any(np.isinf(self.yaw)))
+
+
+class Ocp:
+    def __init__(self, model: M4Model, config: NmpcConfig):
+        self.model, self.cfg = model, config
+        self.rom = Rom(model, config.articulation, config.mass_model)
+        rom, L, lim = self.rom, self.rom.L, config.limits
+        self.L = L
+        self.nx, self.nu, self.np, self.N = rom.nx, rom.nu, N_PARAM, config.N
+        self.dts = np.full(config.N, config.dt_s)
+        self.t_nodes = np.concatenate([[0.0], np.cumsum(self.dts)])
+        self.hover_N = rom.mass_kg * model.g / N_ROTORS
+
+        # soft state constraints: roll, pitch, joint angles (+ sagittal pairs)
+        idx = [L.eul.start, L.eul.start + 1] + list(range(L.phi.start, L.phi.stop))
+        lo = [-lim.tilt_max_rad] * 2 + [lim.joint_min_rad] * 4
+        hi = [lim.tilt_max_rad] * 2 + [lim.joint_max_rad] * 4
+        if L.full:
+            idx += list(range(L.psi.start, L.psi.stop))
+            lo += [lim.joint_min_rad] * 4
+            hi += [lim.joint_max_rad] * 4
+        self.idxbx = np.array(idx, dtype=np.int32)
+        rows = []
+        if not L.full:
+            for side in (-1, +1):
+                legs = [i for i in range(N_ROTORS) if LEG_SIDE[i] == side]
+                row = np.zeros(self.nx)
+                for i in legs:
+                    row[L.phi.start + i] = 1.0
+                rows.append(row)
+                lo.append(-1.0)  # never binding: joint angles are >= 0
+                hi.append(lim.sagittal_pair_max_rad)
+            assert all(LEG_FORE[i] != LEG_FORE[j] for i, j in [(1, 2), (0, 3)])
+        self.C = np.array(rows) if rows else None
+        self.nc = len(lo)
+        self.lc = np.array(lo, dtype=float)
+        self.uc = np.array(hi, dtype=float)
+        self.Zc = np.full(self.nc, config.soft_weight)
+
+        w, s = config.weights, config.weights_scale
+        Q = np.zeros(self.nx)
+        Q[L.p] = [w.pos_xy, w.pos_xy, w.pos_z]
+        Q[L.eul] = [w.roll_pitch, w.roll_pitch, 0.0 if config.yaw_free else w.yaw]
+        Q[L.phi] = w.joint_angle
+        Q[L.v] = [w.vel_xy, w.vel_xy, w.vel_z]
+        Q[L.w] = [w.rate_roll_pitch, w.rate_roll_pitch, 0.0 if config.yaw_free else w.rate_yaw]
+        Q[L.phid] = w.joint_rate
+        if L.full:
+            Q[L.psi] = w.joint_angle
+            Q[L.psid] = w.joint_rate
+        R = np.zeros(self.nu)
+        R[L.T] = w.thrust
+        R[L.phi_acc] = w.joint_acc
+        if L.full:
+            R[L.psi_acc] = w.joint_acc
+        self.Q, self.R = s * Q, s * R
+        self.Qw = np.tile(self.Q, (self.N + 1, 1))
+        self.Qw[-1] *= w.terminal_scale
+        self.Rw = np.tile(self.R, (self.N, 1))
+        self.yaw_index = L.eul.start + 2
+
+    # ---- per-tick data -------------------------------------------------------------------
+    def input_bounds(self, eta=None) -> tuple[np.ndarray, np.ndarray]:
+        cfg, L, lim = self.cfg, self.L, self.cfg.limits
+        lb, ub = np.zeros(self.nu), np.zeros(self.nu)
+        tmax = np.full(N_ROTORS, lim.thrust_max_N)
+        if eta is not None and cfg.fault_info == "effectiveness":
+            e = np.clip(np.asarray(eta, dtype=float), 0.0, 1.0)
+            tmax = np.where(e < cfg.dead_rotor_eta, 0.0, lim.thrust_max_N * e)
+        lb[L.T], ub[L.T] = lim.thrust_min_N, np.maximum(tmax, lim.thrust_min_N)
+        a = lim.joint_acc_max_rad_s2
+        lb[L.phi_acc], ub[L.phi_acc] = -a, a
+        if L.full:
+            lb[L.psi_acc], ub[L.psi_acc] = -a, a
+        return lb, ub
+
+    def params(self, dist_F_N=None, dist_tau_B=None) -> np.ndarray:
+        """ROM parameters: thrust effectiveness 1 (the plan is delivered thrust), disturbance."""
+        p = np.zeros(self.np)
+        p[0:4] = 1.0
+        if dist_F_N is not None:
+            p[4:7] = dist_F_N
+        if dist_tau_B is not None:
+            p[7:10] = dist_tau_B
+        return p
+
+    def reference(self, x0: np.ndarray, href: HorizonReference, ubu: np.ndarray):
+        """(Xref [N+1, nx], Uref [N, nu], Qw [N+1, nx]) for this tick."""
+        L, cfg = self.L, self.cfg
+        n = self.N + 1
+        X = np.zeros((n, self.nx))
+        p, v = href.p_N, href.v_N
+        if cfg.stage_reference:
+            p, v = self._staged(x0, p, v)
+        X[:, L.p], X[:, L.v] = p, v
+        X[:, L.phi] = cfg.posture_ref_rad
+        if L.full:
+            X[:, L.psi] = cfg.posture_ref_rad
+        Qw = self.Qw
+        yaw = href.yaw
+        free = ~np.isfinite(yaw)
+        yaw0 = x0[self.yaw_index]
+        # unwrap each reference yaw to within pi of the current yaw (no 2 pi detours)
+        X[:, self.yaw_index] = np.where(free, yaw0, yaw0 + np.mod(np.nan_to_num(yaw) - yaw0 + np.pi,
+                                                                    2 * np.pi) - np.pi)
+        if free.any() and Qw[0, self.yaw_index] != 0.0:
+            Qw = Qw.copy()
+            Qw[free, self.yaw_index] = 0.0
+        U = np.zeros((self.N, self.nu))
+        live = ubu[L.T] > 0.0
+        share = self.hover_N * N_ROTORS / max(int(live.sum()), 1)
+        U[:, L.T] = np.where(live, share, 0.0)
+        return X, U, Qw
+
+    def _staged(self, x0, p_ref, v_ref):
+        """Agile mode: cubic Hermite from the current (p, v) to the reference at the horizon
+        end, so intermediate references stay reachable (thesis: 'collocation')."""
+        L = self.L
+        T = self.t_nodes[-1]
+        s = self.t_nodes / T
+        p0, v0 = x0[L.p], x0[L.v]
+        p1, v1 = p_ref[-1], v_ref[-1]
+        h00 = 2 * s**3 - 3 * s**2 + 1
+        h10 = s**3 - 2 * s**2 + s
+        h01 = -2 * s**3 + 3 * s**2
+        h11 = s**3 - s**2
+        p = (h00[:, None] * p0 + h10[:, None] * T * v0 + h01[:, None] * p1 + h11[:, None] * T * v1)
+        d00 = (6 * s**2 - 6 * s) / T
+        d10 = 3 * s**2 - 4 * s + 1
+        d01 = (-6 * s**2 + 6 * s) / T
+        d11 = 3 * s**2 - 2 * s
+        v = d00[:, None] * p0 + d10[:, None] * v0 + d01[:, None] * p1 + d11[:, None] * v1
+        return p, v
+
+    def hover_inputs(self) -> np.ndarray:
+        u = np.zeros(self.nu)
+        u[self.L.T] = self.hover_N
+        return u

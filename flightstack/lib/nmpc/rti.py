@@ -1,0 +1,127 @@
+"""Real-time iteration (RTI) SQP: one Gauss-Newton QP per tick around the shifted previous
+solution (Diehl's RTI). The QP is solved by the compiled Riccati/active-set solver
+(native.py, rti_pdas.c); without a C compiler by OSQP on a fixed sparsity pattern with the
+derivatives in CasADi's virtual machine (osqp_qp.py)."""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flightstack.lib.nmpc import codegen
+from flightstack.lib.nmpc.ocp import Ocp
+
+log = logging.getLogger(__name__)
+
+OK, MAX_ITER, FAILED = 0, 1, 2
+BACKENDS = ("auto", "native", "osqp")
+
+
+@dataclass
+class SolveResult:
+    X: np.ndarray  # [N+1, nx]
+    U: np.ndarray  # [N, nu]
+    status: int  # 0 converged, 1 iteration cap (usable), 2 failed
+    iterations: int
+    cost: float
+    solve_time_s: float
+    info: dict = field(default_factory=dict)
+
+
+class RtiSolver:
+    name = "rti"
+
+    def __init__(self, ocp: Ocp, backend: str = "auto", cc: str | None = None):
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        self.ocp = ocp
+        cfg, rom = ocp.cfg, ocp.rom
+        self.key = f"{rom.fingerprint()}:{cfg.rk4_substeps}"
+        self._impl = None
+        if backend in ("auto", "native") and codegen.find_compiler() is not None or backend == "native":
+            from flightstack.lib.nmpc.native import NativeRti, lin_function
+            try:
+                lin = lin_function(rom.rk4(cfg.rk4_substeps), ocp.nx, ocp.nu, ocp.np)
+                self._impl = NativeRti(self.key, lin, ocp.nx, ocp.nu, ocp.np, ocp.N, ocp.idxbx, ocp.C, cc=cc)
+                self.backend = "native"
+            except RuntimeError as e:
+                if backend == "native":
+                    raise
+                log.warning("native RTI unavailable (%s): using OSQP", e)
+        if self._impl is None:
+            from flightstack.lib.nmpc.osqp_qp import OsqpRti
+            self._impl = OsqpRti(ocp, self.key, cc=cc)
+            self.backend = self._impl.backend
+        be = self._impl
+        be.dt[:] = ocp.dts
+        be.lc[:, :ocp.nc] = ocp.lc
+        be.uc[:, :ocp.nc] = ocp.uc
+        be.Zc[:ocp.nc] = ocp.Zc
+        be.Rw[:] = ocp.Rw
+        be.opt[0] = cfg.max_qp_iter
+        self._warm = False
+        self._shift_cache: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def reset(self) -> None:
+        self._warm = False
+
+    @property
+    def X(self) -> np.ndarray:
+        return self._impl.X
+
+    @property
+    def U(self) -> np.ndarray:
+        return self._impl.U
+
+    def _shift(self, tau: float, yaw0: float) -> None:
+        """Move the previous solution tau seconds along its own time axis."""
+        be, t = self._impl, self.ocp.t_nodes
+        if tau > 0.0:
+            key = round(tau, 6)
+            if key not in self._shift_cache:
+                ts = np.minimum(t + tau, t[-1])
+                j = np.clip(np.searchsorted(t, ts, side="right"), 1, len(t) - 1)
+                w = (ts - t[j - 1]) / (t[j] - t[j - 1])
+                ju = np.minimum(j[:-1] - 1, len(t) - 2)
+                self._shift_cache[key] = (j, w, ju)
+            j, w, ju = self._shift_cache[key]
+            X = be.X
+            be.X[:] = X[j - 1] + w[:, None] * (X[j] - X[j - 1])
+            be.U[:] = be.U[ju]
+            be.act_u[:] = be.act_u[ju]
+            be.act_c[:] = be.act_c[np.minimum(j[1:] - 1, len(t) - 2)]
+        yi = self.ocp.yaw_index
+        turns = np.round((yaw0 - be.X[0, yi]) / (2 * np.pi))
+        if turns:
+            be.X[:, yi] += 2 * np.pi * turns
+
+    def solve(self, x0: np.ndarray, Xref: np.ndarray, Uref: np.ndarray, Qw: np.ndarray,
+              lbu: np.ndarray, ubu: np.ndarray, P: np.ndarray, elapsed_s: float) -> SolveResult:
+        be = self._impl
+        t0 = time.perf_counter()
+        if not self._warm:
+            be.X[:] = x0
+            be.U[:] = np.clip(Uref, lbu, ubu)
+            be.act_u[:] = 0.0
+            be.act_c[:] = 0.0
+        else:
+            self._shift(elapsed_s, float(x0[self.ocp.yaw_index]))
+        be.x0[:] = x0
+        be.Xref[:] = Xref
+        be.Uref[:] = Uref
+        be.Qw[:] = Qw
+        be.lbu[:] = lbu
+        be.ubu[:] = ubu
+        be.P[:] = P
+        status = be.solve()
+        info = be.info_dict()
+        ok = status in (0, 1)
+        if ok:
+            self._warm = True
+        else:
+            self._warm = False  # never linearise around a broken iterate
+        dt = time.perf_counter() - t0
+        return SolveResult(be.X.copy(), be.U.copy(), OK if status == 0 else (MAX_ITER if ok else FAILED),
+                           int(info["iterations"]), float(info["cost"]), dt, info)
