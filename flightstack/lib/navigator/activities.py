@@ -27,6 +27,7 @@ class NavigatorParams:
     rtl_return_alt: float = 60.0
     rtl_descend_alt: float = 30.0
     rtl_land_delay: float = 0.0
+    rtl_cone_ang: float = 45.0
     limits: TrajectoryLimits = TrajectoryLimits()
     tko_speed: float = 1.5
     land_speed: float = 0.7
@@ -59,7 +60,8 @@ class NavigatorParams:
                                acc_up=g("MPC_ACC_UP_MAX"), acc_down=g("MPC_ACC_DOWN_MAX"), acc_lat=acc_lat)
         return cls(mis_takeoff_alt=g("MIS_TAKEOFF_ALT"), nav_acc_rad=g("NAV_ACC_RAD"),
                    nav_mc_alt_rad=g("NAV_MC_ALT_RAD"), rtl_return_alt=g("RTL_RETURN_ALT"),
-                   rtl_descend_alt=g("RTL_DESCEND_ALT"), rtl_land_delay=g("RTL_LAND_DELAY"), limits=lim,
+                   rtl_descend_alt=g("RTL_DESCEND_ALT"), rtl_land_delay=g("RTL_LAND_DELAY"),
+                   rtl_cone_ang=g("RTL_CONE_ANG"), limits=lim,
                    tko_speed=g("MPC_TKO_SPEED"), land_speed=g("MPC_LAND_SPEED"), land_alt1=g("MPC_LAND_ALT1"),
                    land_alt2=g("MPC_LAND_ALT2"), yaw_mode=int(store.get("MPC_YAW_MODE")),
                    yawrate_max=math.radians(g("MPC_YAWRAUTO_MAX")), vel_manual=g("MPC_VEL_MANUAL"),
@@ -223,8 +225,9 @@ class Land(Activity):
 
 
 class Rtl(Activity):
-    """PX4 RTL: climb to max(RTL_RETURN_ALT, current height), fly home, descend to
-    RTL_DESCEND_ALT, wait RTL_LAND_DELAY (-1: forever), land."""
+    """PX4 RTL: climb to the return altitude, fly home, descend to RTL_DESCEND_ALT, wait
+    RTL_LAND_DELAY (-1: forever), land. The return altitude is RTL_RETURN_ALT, lowered inside
+    the RTL_CONE_ANG cone above home (not below RTL_DESCEND_ALT), never below the current one."""
 
     kind = SetpointType.POSITION
 
@@ -235,7 +238,12 @@ class Rtl(Activity):
         self._land: Land | None = None
         self._wait_until_us: int | None = None
         home = ctx.home_p
-        h_ret = max(p.rtl_return_alt, ctx.height)
+        h_ret = p.rtl_return_alt
+        if 0 < p.rtl_cone_ang < 90:
+            dist = float(np.hypot(*(ctx.p[:2] - home[:2])))
+            h_cone = dist / math.tan(math.radians(p.rtl_cone_ang))
+            h_ret = max(min(h_ret, h_cone), min(p.rtl_descend_alt, h_ret))
+        h_ret = max(h_ret, ctx.height)
         h_desc = min(p.rtl_descend_alt, h_ret)
         z_ret, z_desc = home[2] - h_ret, home[2] - h_desc
         pts = [ctx.p.copy(), [ctx.p[0], ctx.p[1], z_ret], [home[0], home[1], z_ret], [home[0], home[1], z_desc]]

@@ -9,6 +9,7 @@ PARAMS = [
     Param("NAV_MC_ALT_RAD", FLOAT, 0.8, 0.05, 200.0, "m", "Waypoint altitude acceptance"),
     Param("RTL_RETURN_ALT", FLOAT, 60.0, 0.0, 1000.0, "m", "Return altitude above home (climb to it unless higher)"),
     Param("RTL_DESCEND_ALT", FLOAT, 30.0, 2.0, 1000.0, "m", "Descend to this altitude above home before landing"),
+    Param("RTL_CONE_ANG", FLOAT, 45.0, 0.0, 90.0, "deg", "Half angle of the cone above home inside which RTL returns lower (0/90: off)"),
     Param("RTL_LAND_DELAY", FLOAT, 0.0, -1.0, 300.0, "s", "Hover at RTL_DESCEND_ALT this long before landing (-1 stay)"),
     # geofence (read by the commander's failsafe too)
     Param("GF_ACTION", INT32, 2, 0, 5, "", "Geofence breach: 0 none, 1 warn, 2 Hold, 3 Return, 4 Terminate, 5 Land"),
