@@ -53,6 +53,8 @@ def run() -> dict:
         "runs": RUNS, "sim_s_per_run": SIM_S, "runner": "sitl.campaign.standin:run_case",
         "wall_s_1": one["wall_s"], "wall_s_2": two["wall_s"],
         "mean_run_s_1": one["mean_run_s"], "mean_run_s_2": two["mean_run_s"],
+        # ~1.0: the second worker had a core to itself; ~2.0: other load took it (shared machine)
+        "per_run_slowdown_2": round(two["mean_run_s"] / one["mean_run_s"], 2),
         "cpu_count": os.cpu_count(),
     }
 
