@@ -196,6 +196,9 @@ class ControlAllocator:
         # (the optimum itself whenever the demand is feasible), else the previous answer.
         try:
             t_unc = np.linalg.solve(GtG, Gth)
+            # One step of iterative refinement on the weighted residual itself: the normal
+            # equations square G's condition number (weights span ten decades).
+            t_unc = t_unc + np.linalg.solve(GtG, G.T @ (h - G @ t_unc))
         except np.linalg.LinAlgError:
             t_unc = None
         if t_unc is not None and math.isfinite(float(t_unc.sum())):
@@ -213,7 +216,7 @@ class ControlAllocator:
             status = f"fallback ({status})"
             x0 = np.minimum(np.maximum(np.linalg.lstsq(G, h, rcond=1e-10)[0], 0.0), t_max)
             self._warm_y = np.zeros(n)
-        t, exact = self._refine(GtG, Gth, t_max, t_pref, x0, t_unc)
+        t, exact = self._refine(G, h, GtG, Gth, t_max, t_pref, x0, t_unc)
         if not exact:
             self.inexact_count += 1
         t = np.minimum(np.maximum(t, 0.0), t_max)  # bounds hold whatever the solver did
@@ -222,7 +225,7 @@ class ControlAllocator:
         sat = (t_max > 0) & ((t <= 1e-7 * t_max) | (t >= t_max * (1 - 1e-7)))
         return Allocation(t, achieved, wrench - achieved, sat, True, used_fallback, exact, int(iters), status)
 
-    def _refine(self, GtG, Gth, t_max, t_pref, x0, t_unc=None):
+    def _refine(self, G, h, GtG, Gth, t_max, t_pref, x0, t_unc=None):
         """Exact primal active-set iterations seeded with OSQP's active set.
 
         Lexicographic when the normal matrix is well conditioned (weighted residual only,
@@ -253,6 +256,7 @@ class ControlAllocator:
             A = M * np.outer(free, free) + np.diag(fixed)
             rhs = free * (b - M @ (fixed * tb)) + fixed * tb
             t = np.linalg.solve(A, rhs)
+            t = t + np.linalg.solve(A, free * (G.T @ (h - G @ t) - lam_used * (t - t_pref)))  # refinement
             over = np.maximum(-t, 0.0) + np.maximum(t - t_max, 0.0)
             over *= free
             if over.max() > 1e-12 * tscale:
