@@ -281,10 +281,13 @@ class UlogLogger:
             self.params.observers.remove(self._on_param)
         self._wake.set()
         self._thread.join(timeout=5)
-        self._write_pending()
-        with self._write_lock:
+        try:
+            self._write_pending()
             if self._fsync:
                 os.fsync(self._fd)
+        except OSError as e:  # disk full at shutdown: say so, still release the file
+            log.error("ULog %s: final write failed: %s", self.path, e)
+        with self._write_lock:
             os.close(self._fd)
             self._fd = -1
 
