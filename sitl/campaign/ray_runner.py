@@ -1,7 +1,8 @@
 """Running a campaign on a Ray cluster (`m4 campaign FILE --ray ADDRESS`).
 
 One Ray task per case, no automatic retries (a case that kills its worker is reported, not
-silently re-run), at most ~2 tasks per cluster CPU in flight so an interrupt loses little.
+silently re-run), at most ~2 tasks per cluster CPU in flight so an interrupt loses little;
+the per-run timeout counts from submission (a task may wait in that short queue).
 Workers import the runner the same way local workers do; on a multi-machine cluster the
 flight stack must be installed on every node (or pass a runtime_env with a working_dir).
 """
