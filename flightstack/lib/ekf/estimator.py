@@ -100,8 +100,6 @@ class Estimator:
         self.last_gps_sample_us = -10**18
         self.last_gps_hpos_fused_us = -10**18
         self.last_gps_vel_fused_us = -10**18
-        self.first_hpos_reject_us = None
-        self.first_vel_reject_us = None
         self.gps_fix = 0
         self.aligned_us = 0
         self.converged_since_us = None
@@ -167,8 +165,9 @@ class Estimator:
         if not self.aligned:
             self._align_imu(t, (ax, ay, az), (wx, wy, wz))
             return
-        self.ekf.predict(t, (ax, ay, az), (wx, wy, wz))
-        if not self.ekf.nominal_finite():  # cannot happen from checked input; never publish it
+        ekf = self.ekf
+        ekf.predict(t, (ax, ay, az), (wx, wy, wz))
+        if not math.isfinite(sum(ekf.p) + sum(ekf.v) + sum(ekf.q)):  # cannot happen from checked input; never publish it
             self.counts["nonfinite"] += 1
             self._realign()
 
@@ -273,7 +272,7 @@ class Estimator:
         return max(g.eph_m, cfg.gps_p_noise), max(g.epv_m, 1.5 * cfg.gps_p_noise)
 
     def _on_gps(self, g: SensorGps) -> None:
-        if not (_finite(g.lat_deg, g.lon_deg, g.alt_m, g.eph_m, g.epv_m) and np.all(np.isfinite(g.v_N))):
+        if not math.isfinite(g.lat_deg + g.lon_deg + g.alt_m + g.eph_m + g.epv_m + sum(g.v_N.tolist())):
             self.counts["nonfinite"] += 1
             return
         self.gps_fix = int(g.fix_type)
@@ -302,49 +301,40 @@ class Estimator:
             self.gps_aiding = True
             self.last_gps_hpos_fused_us = self.last_gps_vel_fused_us = ts
             return
-        y = np.concatenate([z_p - p_s, z_v - v_s])
-        Rd = np.array([eph ** 2, eph ** 2, epv ** 2] + [cfg.gps_v_noise ** 2] * 3)
-        P = ekf.P
-        S = np.array([P[IP, IP], P[IP + 1, IP + 1], P[IP + 2, IP + 2],
-                      P[IV, IV], P[IV + 1, IV + 1], P[IV + 2, IV + 2]]) + Rd
-        r = y * y / S
-        r_pos = max(r[0], r[1]) / cfg.gps_p_gate ** 2
-        r_hgt = r[2] / cfg.gps_p_gate ** 2
-        r_vel = max(r[3], r[4], r[5]) / cfg.gps_v_gate ** 2
+        y = np.concatenate((z_p - p_s, z_v - v_s))
+        rv = cfg.gps_v_noise ** 2
+        Rd = [eph * eph, eph * eph, epv * epv, rv, rv, rv]
+        yl, d = y.tolist(), ekf.P.diagonal().tolist()  # position and velocity lead the state
+        r = [yl[i] * yl[i] / (d[i] + Rd[i]) for i in range(6)]
+        gp, gv = cfg.gps_p_gate ** 2, cfg.gps_v_gate ** 2
+        r_pos, r_hgt, r_vel = max(r[0], r[1]) / gp, r[2] / gp, max(r[3], r[4], r[5]) / gv
         self._set_ratio("pos", r_pos, ts)
         self._set_ratio("vel", r_vel, ts)
-        rows = []
-        if r_pos <= 1.0:
-            rows += [0, 1]
+        ok_pos, ok_hgt, ok_vel = r_pos <= 1.0, r_hgt <= 1.0, r_vel <= 1.0
+        if ok_pos:
             self.last_gps_hpos_fused_us = ts
-            self.first_hpos_reject_us = None
         else:
             self.counts["gps_pos"] += 1
-            if self.first_hpos_reject_us is None:
-                self.first_hpos_reject_us = ts
-        if r_hgt <= 1.0:
-            rows.append(2)
-        else:
+        if not ok_hgt:
             self.counts["gps_hgt"] += 1
-        if r_vel <= 1.0:
-            rows += [3, 4, 5]
+        if ok_vel:
             self.last_gps_vel_fused_us = ts
-            self.first_vel_reject_us = None
         else:
             self.counts["gps_vel"] += 1
-            if self.first_vel_reject_us is None:
-                self.first_vel_reject_us = ts
-        if rows:
-            H = self._H_gps[rows]
-            ekf.fuse(ts, y[rows], H, np.diag(Rd[rows]), gate=None)
+        if ok_pos and ok_hgt and ok_vel:
+            ekf.fuse(ts, y, self._H_gps, np.diag(Rd), gate=None)
+        else:
+            rows = [0, 1] * ok_pos + [2] * ok_hgt + [3, 4, 5] * ok_vel
+            if rows:
+                ekf.fuse(ts, y[rows], self._H_gps[rows], np.diag([Rd[i] for i in rows]), gate=None)
         # consistently refused while fresh: the filter is wrong, not the GPS (PX4 does the same)
         reset_us = cfg.gps_reset_s * 1e6
-        if r_pos > 1.0 and ts - self.last_gps_hpos_fused_us > reset_us:
+        if not ok_pos and ts - self.last_gps_hpos_fused_us > reset_us:
             ekf.reset_position(z_p + (np.array(ekf.p) - p_s), eph ** 2, idx=(0, 1))
             self.resets["gps_pos"] += 1
             self.last_gps_hpos_fused_us = ts
-        if r_vel > 1.0 and ts - self.last_gps_vel_fused_us > reset_us:
-            ekf.reset_velocity(z_v + (np.array(ekf.v) - v_s), cfg.gps_v_noise ** 2 * np.ones(3))
+        if not ok_vel and ts - self.last_gps_vel_fused_us > reset_us:
+            ekf.reset_velocity(z_v + (np.array(ekf.v) - v_s), rv * np.ones(3))
             self.resets["gps_vel"] += 1
             self.last_gps_vel_fused_us = ts
 
@@ -371,8 +361,9 @@ class Estimator:
 
     # ---- magnetometer (heading only) ---------------------------------------------------------
     def _on_mag(self, m: SensorMag) -> None:
-        mb = np.asarray(m.mag_B, float)
-        if not (np.all(np.isfinite(mb)) and float(mb @ mb) < MAG_MAX ** 2):
+        mb = m.mag_B
+        mx, my, mz = mb.tolist()
+        if not mx * mx + my * my + mz * mz < MAG_MAX * MAG_MAX:  # also refuses NaN
             self.counts["nonfinite"] += 1
             return
         if not self.aligned:
@@ -380,12 +371,15 @@ class Estimator:
             self._al_nmag += 1
             return
         ts = m.timestamp_sample_us - int(self.cfg.mag_delay_ms * 1000)
-        st = self.ekf.state_at(ts)
-        if st is None:
-            self.counts["stale"] += 1
-            return
-        R = quat_to_dcm(st[2])
-        m_N = R @ mb
+        if ts >= self.ekf.t_us:
+            q = self.ekf.q
+        else:
+            st = self.ekf.state_at(ts)
+            if st is None:
+                self.counts["stale"] += 1
+                return
+            q = st[2].tolist()
+        m_N = _rotate(q, mb.tolist())
         h = math.hypot(m_N[0], m_N[1])
         if h < 0.02:  # no horizontal field: no heading
             return
@@ -480,6 +474,15 @@ _H_BARO[IP + 2], _H_BARO[IBH] = -1.0, 1.0
 def _order(s) -> tuple[int, int]:
     # IMU first at equal sample times, so a measurement sees the state at its own time
     return (s.timestamp_sample_us, 0 if type(s) is SensorImu else 1)
+
+
+def _rotate(q, v) -> tuple[float, float, float]:
+    """R(q) v for a unit quaternion, in plain floats (faster than numpy for one vector)."""
+    w, x, y, z = q
+    vx, vy, vz = v
+    # t = 2 q_vec x v;  v' = v + w t + q_vec x t
+    tx, ty, tz = 2 * (y * vz - z * vy), 2 * (z * vx - x * vz), 2 * (x * vy - y * vx)
+    return (vx + w * tx + y * tz - z * ty, vy + w * ty + z * tx - x * tz, vz + w * tz + x * ty - y * tx)
 
 
 def _finite(*xs: float) -> bool:
