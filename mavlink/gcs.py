@@ -133,6 +133,9 @@ class GcsClient:
         return m.get_srcSystem() == self.target_system and m.get_srcComponent() == self.target_component
 
     def _reason(self, since: int) -> str:
+        """The vehicle's STATUSTEXT explaining a refusal (it may trail the ACK a little)."""
+        if len(self.statustexts) <= since:
+            self.recv(lambda m: m.get_type() == "STATUSTEXT", 0.5)
         texts = list(self.statustexts)[since:]
         return f" (vehicle says: {texts[-1]})" if texts else ""
 
@@ -357,8 +360,6 @@ class GcsClient:
             want = struct.unpack("<i" if ptype == MAV.MAV_PARAM_TYPE_INT32 else "<f", raw)[0]
             if got == want:
                 return got
-            # the echo may be an older broadcast; give a refusal STATUSTEXT a moment to arrive
-            self.recv(lambda m: m.get_type() == "STATUSTEXT", 0.3)
             raise GcsRefused(f"{name} = {value} refused, still {got}{self._reason(since)}", 2)
         raise GcsTimeout(f"parameter {name}: no PARAM_VALUE echo after {self.retries} tries")
 
