@@ -276,13 +276,13 @@ class Estimator:
             self.counts["nonfinite"] += 1
             return
         self.gps_fix = int(g.fix_type)
+        self.last_gps_sample_us = g.timestamp_sample_us
         cfg = self.cfg
         if (g.fix_type < 3 or g.satellites < cfg.req_nsats or g.eph_m > cfg.req_eph
                 or g.epv_m > cfg.req_epv):
             self.counts["gps_quality"] += 1
             return
         ts = g.timestamp_sample_us - int(cfg.gps_delay_ms * 1000)
-        self.last_gps_sample_us = ts
         if not self.aligned:
             self._al_gps = g
             return
