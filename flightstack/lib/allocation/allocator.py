@@ -22,7 +22,7 @@ weighted pseudo-inverse answers and `fallback_count` goes up.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import osqp

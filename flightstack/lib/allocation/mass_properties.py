@@ -7,7 +7,6 @@ Everything is in the body frame (FRD) about the base origin O (the hip-plane cen
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

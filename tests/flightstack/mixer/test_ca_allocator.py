@@ -2,7 +2,6 @@
 import math
 
 import numpy as np
-import pytest
 
 from flightstack.lib.allocation.allocator import AllocatorConfig, ControlAllocator
 from flightstack.lib.allocation.effectiveness import shift_moments

@@ -139,3 +139,25 @@ def test_no_false_alarm_through_aggressive_manoeuvres():
     assert np.abs(w).max() > 4.0
     assert max(_tilt_deg(g.q_NB) for g in rig.truth_log) > 30
     assert np.ptp(np.array([g.phi for g in rig.truth_log]), axis=0).min() > 0.15
+
+
+def test_estimate_in_allocation_beats_ignoring_it(thesis_profile):
+    """Issue 5: measure allocation with and without the effectiveness estimate narrowing the
+    bounds. Same seed and partial-loss profile with CA_FAILURE_MODE 0 (ignore): worse."""
+    rig = Rig(seed=1, params={"CA_FAILURE_MODE": 0})
+    try:
+        rig.run(1.0)
+        rig.set_effectiveness([1, 1, 1, 0.67])
+        rig.run(2.0)
+        rig.set_effectiveness([1, 1, 1, 0.34])
+        rig.run(2.0)
+    finally:
+        rig.close()
+
+    def worst_tilt(r):
+        return max(_tilt_deg(g.q_NB) for g in r.truth_log if 1.0e6 <= g.timestamp_us < 5.0e6)
+
+    with_estimate, ignoring = worst_tilt(thesis_profile), worst_tilt(rig)
+    assert ignoring > 2 * with_estimate, (with_estimate, ignoring)
+    # Ignoring it, the detector still sees the fault (it does not depend on the allocation).
+    assert rig.first_flag_time(3, after_s=1.0) - 1.0 <= 0.5
