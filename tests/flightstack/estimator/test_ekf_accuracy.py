@@ -1,4 +1,5 @@
 """EKF accuracy against analytic ground truth through the SITL sensor models (default noise)."""
+import dataclasses
 import math
 
 import numpy as np
@@ -7,6 +8,7 @@ from ekf_harness import fly
 
 from flightstack.lib.ekf.reference_motion import CoordinatedTurnMotion, HoverMotion, YawSpinMotion
 from flightstack.lib.rotation import quat_to_euler
+from flightstack.topics import SensorGps
 
 CONVERGED_S = 4.0  # metrics from here on: alignment at 1 s, then 3 s to settle
 
@@ -57,3 +59,15 @@ def test_yaw_spin_above_180deg_s():
     assert att_max <= 2.0
     assert pos <= 0.25
     assert run.status[-1].converged and run.status[-1].attitude_valid
+
+
+def test_gps_latency_compensation_is_what_keeps_the_turn_accurate():
+    """The same turn with the GPS sample times replaced by their (100 ms later) arrival
+    times: fused as if current, the estimate lags 1.45 m at 14.5 m/s and gets gated."""
+    def no_latency(samples):
+        return [dataclasses.replace(s, timestamp_sample_us=s.timestamp_us) if type(s) is SensorGps else s
+                for s in samples]
+
+    run = fly(CoordinatedTurnMotion(), corrupt=no_latency)
+    assert run.rms("p_err", CONVERGED_S) > 0.5  # vs <= 0.25 (measured ~0.02) with the buffer
+    assert run.est.counts["gps_pos"] + run.est.counts["gps_vel"] > 20

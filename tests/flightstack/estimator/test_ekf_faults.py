@@ -1,9 +1,8 @@
 """GPS outliers, outages, jumps and non-finite samples: gated, counted, survived."""
 import dataclasses
-import math
 
 import numpy as np
-from ekf_harness import PROJ, fly
+from ekf_harness import fly
 
 from flightstack.lib.ekf import EstimatorConfig
 from flightstack.lib.ekf.reference_motion import HoverMotion
@@ -131,3 +130,13 @@ def test_nan_and_inf_samples_rejected_counted_never_propagated():
     # the joints published are always finite (a poisoned encoder sample is dropped)
     state, _ = run.est.outputs(int(run.t[-1] * 1e6))
     assert np.all(np.isfinite(state.phi))
+
+
+def test_gps_without_3d_fix_is_not_used():
+    def fix2(samples):
+        return [dataclasses.replace(s, fix_type=2) if type(s) is SensorGps else s for s in samples]
+
+    run = fly(HoverMotion(), seed=5, duration_s=6.0, corrupt=fix2)
+    s = run.status[-1]
+    assert s.gps_fix == 2 and not s.position_valid and not s.converged
+    assert run.est.counts["gps_quality"] >= 55 and not run.est.gps_aiding
