@@ -190,6 +190,8 @@ class InertialEkf:
         self._n_predict += 1
         if self._n_predict % 50 == 0:
             self.condition()
+            if self._n_predict % 250 == 0:
+                self.check_positive_definite()
         self._push()
 
     def _push(self) -> None:

@@ -140,3 +140,15 @@ def test_gps_without_3d_fix_is_not_used():
     s = run.status[-1]
     assert s.gps_fix == 2 and not s.position_valid and not s.converged
     assert run.est.counts["gps_quality"] >= 55 and not run.est.gps_aiding
+
+
+def test_gps_arriving_after_alignment_starts_position_aiding():
+    def late(now, suite):
+        suite.set_failed("gps", now < 4_000_000)
+
+    run = fly(HoverMotion(), seed=9, duration_s=9.0, events=late)
+    valid = np.array([s.position_valid for s in run.status])
+    assert run.t[0] < 1.1 and not valid[run.t < 4.0].any()
+    assert valid[run.t > 4.2].all()  # first sample (taken at 4.0 s) delivered at 4.1 s
+    assert np.hypot(run.p_err[run.t > 4.2, 0], run.p_err[run.t > 4.2, 1]).max() < 0.15
+    assert run.status[-1].converged
