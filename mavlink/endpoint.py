@@ -212,7 +212,8 @@ class MavlinkEndpoint:
         except Exception:
             self.counters["handler_errors"] += 1
 
-    def _targets_us(self, m, allow_broadcast_system: bool = True) -> bool:
+    def _targets_us(self, m, allow_broadcast_system: bool = False) -> bool:
+        """PX4's evaluate_target_ok: our sysid exactly, our compid or MAV_COMP_ID_ALL."""
         ok = (m.target_system == self.sysid or (allow_broadcast_system and m.target_system == 0)) and \
             m.target_component in (COMPID, 0)
         if not ok:
@@ -225,14 +226,22 @@ class MavlinkEndpoint:
                                           component_id=m.get_srcComponent()))
 
     def _on_command_long(self, ln, m, addr, now_us):
-        if self._targets_us(m):
+        if self._command_targets_us(m):
             params = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
             self._command(ln, addr, m, int(m.command), params, int(m.confirmation), 0, now_us)
 
     def _on_command_int(self, ln, m, addr, now_us):
-        if self._targets_us(m):
+        if self._command_targets_us(m):
             params = command_int_params(int(m.frame), m.param1, m.param2, m.param3, m.param4, m.x, m.y, m.z)
             self._command(ln, addr, m, int(m.command), params, 0, int(m.frame), now_us)
+
+    def _command_targets_us(self, m) -> bool:
+        if m.command in (CMD_REQUEST_PROTOCOL_VERSION, CMD_REQUEST_AUTOPILOT_CAPABILITIES):
+            ok = m.target_system in (0, self.sysid)  # PX4: broadcast, any component
+            if not ok:
+                self.counters["rx_not_for_us"] += 1
+            return ok
+        return self._targets_us(m)
 
     def _command(self, ln, addr, m, command, params, confirmation, frame, now_us):
         src = (m.get_srcSystem(), m.get_srcComponent())
@@ -331,7 +340,7 @@ class MavlinkEndpoint:
                                        z=unit(m.z, 0.0), r=unit(m.r, -1.0)))
 
     def _on_position_target(self, ln, m, addr, now_us):
-        if not self._targets_us(m, allow_broadcast_system=False):
+        if not self._targets_us(m):
             return
         mask, frame = int(m.type_mask), int(m.coordinate_frame)
         if frame not in (MAV.MAV_FRAME_LOCAL_NED, MAV.MAV_FRAME_LOCAL_OFFSET_NED, MAV.MAV_FRAME_BODY_NED,

@@ -46,11 +46,12 @@ def test_retransmission_is_idempotent(harness):
     c.connect(2)
     c.conn.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
     c.conn.mav.command_long_send(1, 1, 400, 1, 1, 0, 0, 0, 0, 0, 0)  # retry before the answer
-    harness.run_until(lambda: harness.ep.links["gcs"].udp.pending() == 0 and
-                      harness.ep.links["gcs"].udp.counters["rx_frames"] >= 3, 2)
+    udp = harness.ep.links["gcs"].udp
+    n0 = udp.counters["rx_frames"]
+    harness.run_until(lambda: udp.counters["rx_frames"] >= n0 + 2, 2)
     harness.step(2)
     c.conn.mav.command_long_send(1, 1, 400, 2, 1, 0, 0, 0, 0, 0, 0)  # retry after the answer
-    harness.run_until(lambda: harness.ep.links["gcs"].udp.pending() > 0, 2)
+    harness.run_until(lambda: udp.pending() > 0, 2)
     harness.step(2)
     acks = []
     while (m := c.recv(lambda m: m.get_type() == "COMMAND_ACK", 0.3)) is not None:
