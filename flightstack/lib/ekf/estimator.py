@@ -167,7 +167,8 @@ class Estimator:
             return
         ekf = self.ekf
         ekf.predict(t, (ax, ay, az), (wx, wy, wz))
-        if not math.isfinite(sum(ekf.p) + sum(ekf.v) + sum(ekf.q)):  # cannot happen from checked input; never publish it
+        if not math.isfinite(sum(ekf.p) + sum(ekf.v) + sum(ekf.q)):
+            # cannot happen from checked input; if it ever does, never publish it: start over
             self.counts["nonfinite"] += 1
             self._realign()
 

@@ -227,15 +227,15 @@ class InertialEkf:
     def innovation_variance(self, H: np.ndarray, R: np.ndarray) -> np.ndarray:
         return H @ self.kf.P @ H.T + R
 
-    def fuse(self, t_sample_us: int, y: np.ndarray, H: np.ndarray, R: np.ndarray, gate: float | None,
-             force: bool = False) -> FusionResult:
+    def fuse(self, t_sample_us: int, y: np.ndarray, H: np.ndarray, R: np.ndarray,
+             gate: float | None) -> FusionResult:
         """Gate and fuse innovation y = z - h(x(t_sample)) with Jacobian H (rows of 16),
         through filterpy's KalmanFilter.update (Joseph form). gate=None: gated by the caller."""
         ratio = 0.0
         if gate is not None:
             S = self.innovation_variance(H, R)
             ratio = float((y * y / (gate * gate * np.diag(S))).max())
-            if not (ratio <= 1.0 or force):
+            if not ratio <= 1.0:
                 return FusionResult(False, ratio, y)
         kf = self.kf
         kf.x = np.zeros((N_STATES, 1))
