@@ -111,6 +111,9 @@ class MissionActivity(Activity):
             else:
                 self._complete_hold = self.src = HoldRef(ctx.p)
                 return
+        if not ctx.armed:  # waiting to be armed in AUTO.MISSION: not started yet
+            self._complete_hold = self.src
+            return
         runner.state = mav.MISSION_STATE_ACTIVE
         runner.was_active = True
         self._pre_takeoff = None

@@ -143,6 +143,7 @@ class Navigator:
         reposition = self._commands(ctx, inp.commands, mode, out)
         if self._armed and not armed and self.runner.was_active:
             self.runner.reset()  # PX4: a flown mission starts over after disarming
+            self._last_result = None
         if mode != self._mode or armed != self._armed or self.activity is None or mode_changed:
             if isinstance(self.activity, MissionActivity) and mode != NavState.AUTO_MISSION \
                     and self.runner.state == mav.MISSION_STATE_ACTIVE:

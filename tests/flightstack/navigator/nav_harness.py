@@ -61,6 +61,8 @@ class Sim:
         self.results = self.bus.subscribe(MissionResult, maxlen=10000)
         self.texts: list[str] = []
         self.reached: list[int] = []
+        self.reached_at: list[int] = []
+        self._last_reached = -1
         self.states: list[int] = []
         self.track: list[np.ndarray] = []
         self.min_dist: dict[int, float] = {}
@@ -126,12 +128,11 @@ class Sim:
         return until is None
 
     def _collect(self):
-        for r in self.results.drain():
-            if r.seq_reached >= 0 and (not self.reached or r.seq_reached != self.reached[-1]
-                                       or self._last_result_reached != r.seq_reached):
-                if getattr(self, "_last_result_reached", None) != r.seq_reached:
-                    self.reached.append(r.seq_reached)
-            self._last_result_reached = r.seq_reached
+        for r in self.results.drain():  # MISSION_ITEM_REACHED as PX4 sends it: on change
+            if r.seq_reached >= 0 and r.seq_reached != self._last_reached:
+                self.reached.append(r.seq_reached)
+                self.reached_at.append(self.now_us)
+            self._last_reached = r.seq_reached
             if not self.states or self.states[-1] != r.mission_state:
                 self.states.append(r.mission_state)
         for t in self.texts_sub.drain():
