@@ -11,7 +11,7 @@ import numpy as np
 from flightstack.lib.ekf import Estimator, EstimatorConfig
 from flightstack.lib.ekf.reference_motion import CoordinatedTurnMotion
 from flightstack.lib.geo import LocalProjection
-from flightstack.topics import SensorGps, SensorImu
+from flightstack.topics import SensorGps
 
 
 def record_stream(motion, seed: int = 0, dt_us: int = 4000) -> list[list]:
@@ -21,10 +21,10 @@ def record_stream(motion, seed: int = 0, dt_us: int = 4000) -> list[list]:
     return [suite.sample(now, motion.truth(now)) for now in range(0, int(motion.duration_s * 1e6), dt_us)]
 
 
-def run() -> dict:
-    stream = record_stream(CoordinatedTurnMotion())
+def time_ticks(stream: list[list]) -> tuple[np.ndarray, np.ndarray]:
+    """Cost (us) of each tick after alignment, and whether a GPS sample was in it."""
     est = Estimator(EstimatorConfig(), LocalProjection())
-    cost_ns, kinds = [], []
+    cost_ns, gps = [], []
     clock = time.perf_counter_ns
     for tick in stream:
         if not est.aligned:
@@ -33,9 +33,18 @@ def run() -> dict:
         t0 = clock()
         est.process(tick)
         cost_ns.append(clock() - t0)
-        kinds.append((any(type(s) is SensorGps for s in tick), any(type(s) is SensorImu for s in tick)))
-    c = np.array(cost_ns) * 1e-3
-    gps = np.array([k[0] for k in kinds])
+        gps.append(any(type(s) is SensorGps for s in tick))
+    return np.array(cost_ns) * 1e-3, np.array(gps)
+
+
+def run(repeats: int = 3) -> dict:
+    """The stream is replayed `repeats` times on fresh filters; each tick's cost is the
+    minimum over the replays, so other processes preempting this one (2 shared cores) do
+    not show up as filter cost. The single-pass figures are reported beside them."""
+    stream = record_stream(CoordinatedTurnMotion())
+    runs = [time_ticks(stream) for _ in range(repeats)]
+    c, gps = np.min([r[0] for r in runs], axis=0), runs[0][1]
+    raw = runs[0][0]
     return {
         "median_us": round(float(np.median(c)), 2),
         "p99_us": round(float(np.percentile(c, 99)), 2),
@@ -44,6 +53,8 @@ def run() -> dict:
         "median_us_gps_ticks": round(float(np.median(c[gps])), 2),
         "median_us_other_ticks": round(float(np.median(c[~gps])), 2),
         "rt_budget_pct_250hz": round(float(c.mean()) / 4000 * 100, 3),
+        "single_pass_median_us": round(float(np.median(raw)), 2),
+        "single_pass_p99_us": round(float(np.percentile(raw, 99)), 2),
     }
 
 
