@@ -31,12 +31,12 @@ In "sagittal" articulation psi is held at 0 and its states and inputs are droppe
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
 
-from flightstack.model.m4 import LEG_FORE, LEG_SIDE, N_ROTORS, SPIN, M4Model, rotor_geometry
+from flightstack.model.m4 import FAULT_TOLERANT, LEG_FORE, LEG_SIDE, N_ROTORS, SPIN, M4Model, rotor_geometry
 
 ARTICULATIONS = ("full", "sagittal")
 MASS_MODELS = ("plant", "lumped")
@@ -110,10 +110,16 @@ def euler_rates(eul, w):
                       (sr * w[1] + cr * w[2]) / cp)
 
 
-def _leg_point(model: M4Model, i: int, phi, s: float):
-    """Body-frame point a distance s along leg i (s = leg_length_m is the leg end)."""
-    return ca.vertcat(LEG_FORE[i] * (model.hip_x_m + s * ca.cos(phi)),
-                      LEG_SIDE[i] * model.hip_y_m, s * ca.sin(phi))
+def _solve_sym3(A, b):
+    """A^-1 b for a symmetric positive definite 3x3 A, by the adjugate (cheap symbolically)."""
+    a, bb, c = A[0, 0], A[1, 1], A[2, 2]
+    d, e, f = A[0, 1], A[1, 2], A[0, 2]
+    c00, c11, c22 = bb * c - e * e, a * c - f * f, a * bb - d * d
+    c01, c12, c02 = f * e - d * c, d * f - a * e, d * e - bb * f
+    det = a * c00 + d * c01 + f * c02
+    return ca.vertcat(c00 * b[0] + c01 * b[1] + c02 * b[2],
+                      c01 * b[0] + c11 * b[1] + c12 * b[2],
+                      c02 * b[0] + c12 * b[1] + c22 * b[2]) / det
 
 
 def _axis_inertia(i_axial: float, i_perp: float, e):
@@ -151,55 +157,65 @@ class Rom:
         else:
             psi = psid = psi_acc = ca.SX.zeros(4)
         T = u[L.T]
-        # Joint coordinates the point masses move with (psi only when it is a state).
-        if L.full:
-            q, qd, qdd = ca.vertcat(phi, psi), ca.vertcat(phid, psid), ca.vertcat(phi_acc, psi_acc)
-        else:
-            q, qd, qdd = phi, phid, phi_acc
-
         R = euler_to_dcm(eul)
         g_B = R.T @ ca.vertcat(0, 0, md.g)
 
-        # Point masses (position in B) and attached rigid inertias, posture dependent.
+        # Each leg carries point masses on its own line r(s) = h + s d(phi) (hip h, unit leg
+        # direction d): link mass at s = L/2 and rotor mass at s = L ("plant"), or all of the
+        # leg at s = L ("lumped"). Only the moments M0, M1, M2 = sum m s^k enter the dynamics.
         Lleg = md.leg_length_m
-        points: list[tuple[float, ca.SX]] = []
-        I_rot = ca.SX(ca.DM(md.body_inertia_kgm2))
+        if self.mass_model == "plant":
+            masses = ((md.leg_link_mass_kg, Lleg / 2), (md.rotor_mass_kg, Lleg))
+        else:
+            masses = ((md.leg_mass_kg, Lleg),)
+        M0 = sum(mj for mj, _ in masses)
+        M1 = sum(mj * sj for mj, sj in masses)
+        M2 = sum(mj * sj * sj for mj, sj in masses)
+        m_tot = md.body_mass_kg + N_ROTORS * M0
+        I_rot = ca.SX(ca.DM(md.body_inertia_kgm2))  # rigid inertias about their own centres
         F_B = ca.SX.zeros(3)
         tau_O = ca.SX.zeros(3)
+        S = ca.SX.zeros(3)  # first mass moment sum m r
+        Sd = ca.SX.zeros(3)  # its body-frame rate
+        Sdd = ca.SX.zeros(3)
+        f2_extra = ca.SX.zeros(3)  # sum m r x (2 w x rdot + rddot)
+        I_pts = ca.SX.zeros(3, 3)  # sum m (|r|^2 I - r r')
+        eye3 = ca.SX.eye(3)
         for i in range(N_ROTORS):
             r_i, n_i = rotor_geometry(md, i, phi[i], psi[i], m=ca)
             r_i, n_i = ca.vertcat(*r_i), ca.vertcat(*n_i)
-            e_leg = ca.vertcat(LEG_FORE[i] * ca.cos(phi[i]), 0, ca.sin(phi[i]))
+            cph, sph = ca.cos(phi[i]), ca.sin(phi[i])
+            h = ca.DM([LEG_FORE[i] * md.hip_x_m, LEG_SIDE[i] * md.hip_y_m, 0.0])
+            d = ca.vertcat(LEG_FORE[i] * cph, 0, sph)
+            dp = ca.vertcat(-LEG_FORE[i] * sph, 0, cph)  # d'(phi)
+            dd = dp * phid[i]  # d_dot
+            ddd = dp * phi_acc[i] - d * phid[i] ** 2  # d_ddot
+            S += M0 * h + M1 * d
+            Sd += M1 * dd
+            Sdd += M1 * ddd
+            lever = M1 * h + M2 * d  # sum m s r
+            f2_extra += ca.cross(lever, 2 * ca.cross(w, dd) + ddd)
+            hd = ca.dot(h, d)
+            I_pts += (M0 * (ca.dot(h, h) * eye3 - h @ h.T) + M1 * (2 * hd * eye3 - h @ d.T - d @ h.T)
+                      + M2 * (eye3 - d @ d.T))
             if self.mass_model == "plant":
                 ml, mr = md.leg_link_mass_kg, md.rotor_mass_kg
                 rl = md.rotor_thickness_m / 2  # the URDF's rod radius (sitl.urdf.leg_radius_m)
-                points.append((ml, _leg_point(md, i, phi[i], Lleg / 2)))
-                points.append((mr, r_i))
-                I_rot += _axis_inertia(ml * rl * rl / 2, ml * (3 * rl * rl + Lleg * Lleg) / 12, e_leg)
-                Rr, h = md.rotor_radius_m, md.rotor_thickness_m
-                I_rot += _axis_inertia(mr * Rr * Rr / 2, mr * (3 * Rr * Rr + h * h) / 12, n_i)
-            else:
-                points.append((md.leg_mass_kg, r_i))
+                I_rot += _axis_inertia(ml * rl * rl / 2, ml * (3 * rl * rl + Lleg * Lleg) / 12, d)
+                Rr, hh = md.rotor_radius_m, md.rotor_thickness_m
+                I_rot += _axis_inertia(mr * Rr * Rr / 2, mr * (3 * Rr * Rr + hh * hh) / 12, n_i)
             Ti = eta[i] * T[i]
             F_B += Ti * n_i
             tau_O += ca.cross(r_i, Ti * n_i) + SPIN[i] * md.k_moment * Ti * n_i
         tau_O += -md.gamma_damping * w + tau_dist
         F_B += R.T @ F_dist
 
-        m_tot = md.body_mass_kg + sum(mj for mj, _ in points)
-        c = sum((mj * rj for mj, rj in points), ca.SX.zeros(3)) / m_tot
-        f1 = F_B + m_tot * g_B
-        f2 = tau_O + m_tot * ca.cross(c, g_B) - ca.cross(w, I_rot @ w)
-        I_c = I_rot
-        for mj, rj in points:
-            rdot = ca.jtimes(rj, q, qd)
-            rddot = ca.jtimes(rdot, q, qd) + ca.jtimes(rdot, qd, qdd)
-            extra = ca.cross(w, ca.cross(w, rj)) + 2 * ca.cross(w, rdot) + rddot
-            f1 -= mj * extra
-            f2 -= mj * ca.cross(rj, extra)
-            I_c += mj * ((rj.T @ rj) * ca.SX.eye(3) - rj @ rj.T)
-        I_c -= m_tot * ((c.T @ c) * ca.SX.eye(3) - c @ c.T)
-        w_dot = ca.solve(I_c, f2 - ca.cross(c, f1))
+        c = S / m_tot
+        # point-mass gyroscopic terms: sum m r x (w x (w x r)) = w x (I_pts w)
+        f1 = F_B + m_tot * g_B - (ca.cross(w, ca.cross(w, S)) + 2 * ca.cross(w, Sd) + Sdd)
+        f2 = tau_O + m_tot * ca.cross(c, g_B) - ca.cross(w, (I_rot + I_pts) @ w) - f2_extra
+        I_c = I_rot + I_pts - m_tot * ((c.T @ c) * eye3 - c @ c.T)
+        w_dot = _solve_sym3(I_c, f2 - ca.cross(c, f1))
         a_O = f1 / m_tot + ca.cross(c, w_dot)
 
         parts = [v, euler_rates(eul, w), phid]
@@ -211,7 +227,7 @@ class Rom:
         xdot = ca.vertcat(*parts)
         self.x_sym, self.u_sym, self.p_sym = x, u, p
         self.f = ca.Function("rom_f", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
-        self.mass_kg = m_tot
+        self.mass_kg = float(m_tot)
 
     def rk4_expr(self, x, u, p, dt, substeps: int = 1):
         h = dt / substeps
@@ -252,7 +268,9 @@ class Rom:
 
     def fingerprint(self) -> str:
         """Hash of everything the symbolic model depends on (compiled-code cache key)."""
-        text = repr((self.model, self.articulation, self.mass_model, _SOURCE_TAG))
+        # limits do not enter the dynamics: both thrust profiles share the compiled code
+        text = repr((replace(self.model, limits=FAULT_TOLERANT), self.articulation, self.mass_model,
+                     _SOURCE_TAG))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

@@ -57,6 +57,9 @@ class NmpcConfig:
     max_qp_iter: int = 12
     mass_model: str = "plant"
     dead_rotor_eta: float = 0.05  # below this estimated effectiveness a rotor is planned at 0
+    # A solve slower than this (wall clock) is treated as failed; 0 = off (keeps lockstep runs
+    # deterministic).
+    deadline_us: int = 0
 
     def __post_init__(self) -> None:
         if self.articulation not in ("full", "sagittal"):

@@ -112,11 +112,12 @@ static double cval(const rti_t *h, int j, const double *x) {
     return v;
 }
 
-/* Add the stage cost (and active soft penalties) of stage k to P (NX x NX) and p. */
-static void stage_state_cost(const rti_t *h, int k, double P[NX][NX], double *p) {
+/* Add the stage cost (and active soft penalties) of stage k to the symmetric matrix M
+ * (leading dimension ld, offset off: M[off + i][off + j]) and the vector p. */
+static void stage_state_cost(const rti_t *h, int k, double *M, int ld, int off, double *p) {
     const double *Q = h->Qw + (size_t)k * NX, *xr = h->Xref + (size_t)k * NX;
     for (int i = 0; i < NX; i++) {
-        P[i][i] += Q[i];
+        M[(size_t)(off + i) * ld + off + i] += Q[i];
         p[i] -= Q[i] * xr[i];
     }
     if (k == 0) return;
@@ -127,25 +128,26 @@ static void stage_state_cost(const rti_t *h, int k, double P[NX][NX], double *p)
         double Z = h->Zc[j];
         if (j < NBX) {
             int i = h->idxbx[j];
-            P[i][i] += Z;
+            M[(size_t)(off + i) * ld + off + i] += Z;
             p[i] -= Z * bound;
         } else {
             const double *c = h->C[j - NBX];
             for (int a = 0; a < NX; a++) {
                 if (c[a] == 0.0) continue;
-                for (int bb = 0; bb < NX; bb++) P[a][bb] += Z * c[a] * c[bb];
+                for (int bb = 0; bb < NX; bb++) M[(size_t)(off + a) * ld + off + bb] += Z * c[a] * c[bb];
                 p[a] -= Z * bound * c[a];
             }
         }
     }
 }
 
-/* Backward Riccati recursion for the current active sets. Returns 0, or 2 on failure. */
+/* Backward Riccati recursion for the current active sets. Returns 0, or 2 on failure.
+ * Only lower triangles of the symmetric H are formed; P_k is kept full (symmetric). */
 static int riccati(rti_t *h) {
     const double reg = h->opt[1];
     memset(h->Pm[NN], 0, sizeof(h->Pm[NN]));
     memset(h->pv[NN], 0, sizeof(h->pv[NN]));
-    stage_state_cost(h, NN, h->Pm[NN], h->pv[NN]);
+    stage_state_cost(h, NN, &h->Pm[NN][0][0], NX, 0, h->pv[NN]);
     for (int k = NN - 1; k >= 0; k--) {
         double (*Pn)[NX] = h->Pm[k + 1];
         const double *pn = h->pv[k + 1];
@@ -177,54 +179,44 @@ static int riccati(rti_t *h) {
             for (int c = 0; c < NX; c++) v += Pn[r][c] * bt[c];
             h->s[r] = v;
         }
-        /* WT = BAF' P  (nz x NX), skipping structural zeros of BAF */
+        /* WT = BAF' P  (nz x NX), skipping structural zeros of BAF; g = BAF' s */
         for (int j = 0; j < nz; j++) memset(h->WT[j], 0, sizeof(double) * NX);
+        for (int j = 0; j < nz; j++) h->g[j] = 0.0;
         for (int l = 0; l < NX; l++) {
             const double *Pl = Pn[l];
+            const double sl = h->s[l];
             for (int j = 0; j < nz; j++) {
                 double v = h->BAF[l][j];
                 if (v == 0.0) continue;
                 double *wt = h->WT[j];
                 for (int c = 0; c < NX; c++) wt[c] += v * Pl[c];
+                h->g[j] += v * sl;
             }
         }
         /* W = WT' (NX x nz) */
         for (int j = 0; j < nz; j++)
             for (int c = 0; c < NX; c++) h->W[c][j] = h->WT[j][c];
-        /* H = BAF' W = BAF' P BAF */
-        for (int j = 0; j < nz; j++) memset(h->H[j], 0, sizeof(double) * nz);
+        /* lower triangle of H = BAF' W = BAF' P BAF */
+        for (int j = 0; j < nz; j++) memset(h->H[j], 0, sizeof(double) * (j + 1));
         for (int l = 0; l < NX; l++) {
             const double *Wl = h->W[l];
             for (int j = 0; j < nz; j++) {
                 double v = h->BAF[l][j];
                 if (v == 0.0) continue;
                 double *Hj = h->H[j];
-                for (int c = 0; c < nz; c++) Hj[c] += v * Wl[c];
+                for (int c = 0; c <= j; c++) Hj[c] += v * Wl[c];
             }
         }
-        /* g = BAF' s + [r_free; q] ; stage cost on u (R diagonal) and x */
-        for (int j = 0; j < nz; j++) {
-            double v = 0.0;
-            for (int l = 0; l < NX; l++) v += h->BAF[l][j] * h->s[l];
-            h->g[j] = v;
-        }
+        /* stage cost on u (R diagonal) and x; diag of the full-input Hessian for PDAS */
         for (int c = 0; c < m; c++) {
             int i = h->free_idx[k][c];
-            h->H[c][c] += R[i] + reg;
+            h->H[c][c] += R[i];
+            h->diagH[k][i] = h->H[c][c];
+            h->H[c][c] += reg;
             h->g[c] -= R[i] * ur[i];
         }
-        {
-            double Qs[NX][NX], qs[NX];
-            memset(Qs, 0, sizeof(Qs));
-            memset(qs, 0, sizeof(qs));
-            stage_state_cost(h, k, Qs, qs);
-            for (int a = 0; a < NX; a++) {
-                for (int c = 0; c < NX; c++) h->H[m + a][m + c] += Qs[a][c];
-                h->g[m + a] += qs[a];
-            }
-        }
-        /* diag of the full-input Hessian (PDAS scaling): R_ii + B_i' P B_i */
         for (int i = 0; i < NU; i++) {
+            if (act[i] == 0.0) continue; /* fixed input: R_ii + B_i' P B_i */
             double v = R[i];
             for (int l = 0; l < NX; l++) {
                 double bl = h->BA[k][l][i];
@@ -235,6 +227,7 @@ static int riccati(rti_t *h) {
             }
             h->diagH[k][i] = v;
         }
+        stage_state_cost(h, k, &h->H[0][0], NZ, m, &h->g[m]);
         /* Cholesky of Huu (m x m) */
         double (*L)[NU] = h->Luu[k];
         for (int j = 0; j < m; j++) {
@@ -243,19 +236,22 @@ static int riccati(rti_t *h) {
             if (!(d > 0.0)) return 2;
             d = sqrt(d);
             L[j][j] = d;
+            double id = 1.0 / d;
             for (int i = j + 1; i < m; i++) {
                 double v = h->H[i][j];
                 for (int t = 0; t < j; t++) v -= L[i][t] * L[j][t];
-                L[i][j] = v / d;
+                L[i][j] = v * id;
             }
         }
-        /* Lxu = Hxu Luu^-T (NX x m); lu = Luu^-1 g_u */
+        /* Lxu = Hxu Luu^-T (NX x m), its transpose LxT; lu = Luu^-1 g_u */
         double (*Lx)[NU] = h->Lxu[k];
+        double LxT[NU][NX];
         for (int r = 0; r < NX; r++) {
             for (int j = 0; j < m; j++) {
                 double v = h->H[m + r][j];
                 for (int t = 0; t < j; t++) v -= Lx[r][t] * L[j][t];
                 Lx[r][j] = v / L[j][j];
+                LxT[j][r] = Lx[r][j];
             }
         }
         for (int j = 0; j < m; j++) {
@@ -263,19 +259,23 @@ static int riccati(rti_t *h) {
             for (int t = 0; t < j; t++) v -= L[j][t] * h->lu[k][t];
             h->lu[k][j] = v / L[j][j];
         }
-        /* P_k = Hxx - Lxu Lxu' ; p_k = g_x - Lxu lu */
+        /* P_k = Hxx - Lxu Lxu' (lower, then mirrored) ; p_k = g_x - Lxu lu */
         double (*Pk)[NX] = h->Pm[k];
         for (int r = 0; r < NX; r++) {
-            for (int c = 0; c < NX; c++) Pk[r][c] = h->H[m + r][m + c];
+            double *Pr = Pk[r];
+            const double *Hr = &h->H[m + r][m];
+            for (int c = 0; c <= r; c++) Pr[c] = Hr[c];
             for (int t = 0; t < m; t++) {
                 double v = Lx[r][t];
-                if (v == 0.0) continue;
-                for (int c = 0; c < NX; c++) Pk[r][c] -= v * Lx[c][t];
+                const double *lt = LxT[t];
+                for (int c = 0; c <= r; c++) Pr[c] -= v * lt[c];
             }
             double v = h->g[m + r];
             for (int t = 0; t < m; t++) v -= Lx[r][t] * h->lu[k][t];
             h->pv[k][r] = v;
         }
+        for (int r = 0; r < NX; r++)
+            for (int c = r + 1; c < NX; c++) Pk[r][c] = Pk[c][r];
     }
     return 0;
 }
@@ -291,10 +291,10 @@ static void forward(rti_t *h) {
         double (*L)[NU] = h->Luu[k];
         double (*Lx)[NU] = h->Lxu[k];
         double y[NU];
-        for (int j = 0; j < m; j++) {
-            double v = h->lu[k][j];
-            for (int r = 0; r < NX; r++) v += Lx[r][j] * x[r];
-            y[j] = v;
+        for (int j = 0; j < m; j++) y[j] = h->lu[k][j];
+        for (int r = 0; r < NX; r++) {
+            const double xr = x[r];
+            for (int j = 0; j < m; j++) y[j] += Lx[r][j] * xr;
         }
         for (int j = m - 1; j >= 0; j--) { /* Luu' z = y, u = -z */
             double v = y[j];

@@ -1,0 +1,71 @@
+"""NmpcModule: VehicleState + ReferenceTrajectory + FailureDetectorStatus + VehicleStatus ->
+NmpcPlan and JointCommand, at 100 Hz. The maths is flightstack.lib.nmpc.controller."""
+from __future__ import annotations
+
+from dataclasses import replace
+
+from flightstack.bus import Bus
+from flightstack.lib.nmpc import config as nmpc_config
+from flightstack.lib.nmpc.controller import NmpcController
+from flightstack.model.m4 import M4Model
+from flightstack.params import ParamStore
+from flightstack.topics import (ArmingState, FailureDetectorStatus, JointCommand, NmpcPlan, ReferenceTrajectory,
+                                VehicleState, VehicleStatus)
+
+_FAULT_INFO = ("none", "effectiveness", "disturbance")
+
+
+def config_from_params(params: ParamStore) -> nmpc_config.NmpcConfig:
+    g = params.get
+    articulation = "full" if int(g("M4_ARTICULATION")) == 1 else "sagittal"
+    profile = "agile" if int(g("M4_CONFIG")) == 1 else "fault_tolerant"
+    cfg = nmpc_config.make(profile, articulation, N=int(g("M4_NMPC_N")), dt_s=float(g("M4_NMPC_DT")),
+                           fault_info=_FAULT_INFO[int(g("M4_NMPC_FAULT"))],
+                           weights_scale=float(g("M4_NMPC_W_SCALE")),
+                           max_qp_iter=int(g("M4_NMPC_QP_ITER")), deadline_us=int(g("M4_NMPC_DL_US")))
+    w = cfg.weights
+    kp, ka, ky = float(g("M4_NMPC_W_POS")), float(g("M4_NMPC_W_ATT")), float(g("M4_NMPC_W_YAW"))
+    w = replace(w, pos_xy=w.pos_xy * kp, pos_z=w.pos_z * kp, vel_xy=w.vel_xy * kp, vel_z=w.vel_z * kp,
+                roll_pitch=w.roll_pitch * ka, rate_roll_pitch=w.rate_roll_pitch * ka,
+                yaw=w.yaw * ky, rate_yaw=w.rate_yaw * ky)
+    return cfg.with_(weights=w)
+
+
+class NmpcModule:
+    name = "nmpc"
+    rate_hz = 100.0
+
+    def __init__(self, bus: Bus, params: ParamStore, model: M4Model, **opts):
+        """opts: solver ('rti' | 'ipopt'), backend ('auto' | 'native' | 'osqp'), rate_hz."""
+        self.bus, self.params, self.model = bus, params, model
+        self.solver = opts.get("solver", "rti")
+        self.backend = opts.get("backend", "auto")
+        if "rate_hz" in opts:
+            self.rate_hz = float(opts["rate_hz"])
+        self._generation = None
+        self.controller: NmpcController | None = None
+        self.last_plan: NmpcPlan | None = None
+        self.update_params()
+
+    def update_params(self) -> None:
+        if self.params.generation == self._generation:
+            return
+        self._generation = self.params.generation
+        cfg = config_from_params(self.params)
+        if self.controller is not None and self.controller.cfg == cfg:
+            return
+        # A new configuration builds a new OCP (compiled code is cached on disk by its hash);
+        # the thrust limits come from the profile (cfg.limits), the physics from the model.
+        self.controller = NmpcController(self.model, cfg, solver=self.solver, backend=self.backend)
+
+    def update(self, now_us: int) -> None:
+        self.update_params()
+        b = self.bus
+        vs = b.latest(VehicleStatus)
+        armed = vs is not None and vs.arming_state == ArmingState.ARMED
+        fd = b.latest(FailureDetectorStatus)
+        plan = self.controller.step(now_us, b.latest(VehicleState), b.latest(ReferenceTrajectory),
+                                    fd.effectiveness if fd is not None else None, armed)
+        self.last_plan = plan
+        b.publish(plan)
+        b.publish(JointCommand(now_us, plan.phi_acc, plan.psi_acc))
