@@ -8,7 +8,7 @@
 3. A causal moving average of the speed over W = 2 a / j bounds the jerk by MPC_JERK_AUTO
    (a trapezoid's acceleration steps of at most 2a become ramps of length W). Averaging lifts
    the speed in the dips, so the limits are lowered where the smoothed speed exceeded them and
-   the passes repeated (three rounds leave < 3 % excess).
+   the passes repeated (until < 1 % excess, at most eight rounds).
 """
 from __future__ import annotations
 
@@ -64,22 +64,44 @@ class TimedPath:
             self.a = np.zeros(1)
             self.duration = 0.0
             return
+        # Reversals and zero-margin corners are stops: profile each stretch between them
+        # separately so the jerk filter never averages across a standstill.
+        stops = sorted(float(path.vertex_s[v]) for v in range(1, len(path.points) - 1)
+                       if path.corner_radius[v] == 0 and path.corner_theta[v] > 1e-3)
+        bounds = [0.0] + [x for x in stops if 1e-6 < x < L - 1e-6] + [L]
+        ts, ss, vs = [], [], []
+        t_off = 0.0
+        for k in range(len(bounds) - 1):
+            sa, sb = bounds[k], bounds[k + 1]
+            v0 = self.v_start if k == 0 else 0.0
+            v1 = self.v_end if k == len(bounds) - 2 else 0.0
+            t_f, s_f, v_f = self._stretch(sa, sb, v0, v1)
+            start = 0 if k == 0 else 1
+            ts.append(t_f[start:] + t_off)
+            ss.append(s_f[start:] + sa)
+            vs.append(v_f[start:])
+            t_off += t_f[-1]
+        self.t, self.s, self.v = np.concatenate(ts), np.concatenate(ss), np.concatenate(vs)
+        self.a = np.gradient(self.v, DT_GRID_S) if len(self.v) > 1 else np.zeros_like(self.v)
+        self.duration = float(self.t[-1])
+
+    def _stretch(self, sa: float, sb: float, v0: float, v1: float):
+        L = sb - sa
         n = int(min(6000, max(20, math.ceil(L / 0.05))))
-        s_grid = np.linspace(0.0, L, n + 1)
+        s_grid = np.linspace(sa, sb, n + 1)
         v_lim, a_lim = self._limits_along(s_grid)
-        self._a_max = float(np.max(a_lim))
-        window = 2.0 * self._a_max / max(limits.jerk, 1e-3)
-        for _ in range(4):
-            t_u, v_u = self._accel_limited(s_grid, v_lim, a_lim)
-            t_f, s_f, v_f = self._smooth(t_u, v_u, window, L)
-            v_at_s = np.interp(s_grid, s_f, v_f)
-            excess = v_at_s - v_lim
+        window = 2.0 * float(np.max(a_lim)) / max(self.limits.jerk, 1e-3)
+        v_cap = v_lim.copy()
+        for _ in range(8):
+            t_u, v_u = self._accel_limited(s_grid - sa, v_cap, a_lim, v0, v1)
+            t_f, s_f, v_f = self._smooth(t_u, v_u, window, L, v0, v1)
+            excess = np.interp(s_grid - sa, s_f, v_f) - v_lim
             if np.all(excess <= 0.01 * np.maximum(v_lim, 0.1)):
                 break
-            v_lim = np.maximum(v_lim - np.clip(excess, 0.0, None), 0.02 * v_lim)
-        self.t, self.s, self.v = t_f, s_f, v_f
-        self.a = np.gradient(v_f, DT_GRID_S) if len(v_f) > 1 else np.zeros_like(v_f)
-        self.duration = float(t_f[-1])
+            # Lower the cap where the smoothed speed overshot, by a little more than half the
+            # excess each round: converges from above without over-slowing the corner.
+            v_cap = np.maximum(v_cap - 0.6 * np.clip(excess, 0.0, None), 0.02 * v_lim)
+        return t_f, s_f, v_f
 
     def _limits_along(self, s_grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         path, lim = self.path, self.limits
@@ -98,25 +120,21 @@ class TimedPath:
                 a_lim[sel] = min(a1, a2)
             else:
                 v_lim[sel], a_lim[sel] = leg_va[pc.leg]
-        # Corners without an arc (reversals, zero margin): stop at the vertex.
-        for v in range(1, len(path.points) - 1):
-            if path.corner_radius[v] == 0 and path.corner_theta[v] > 1e-3:
-                k = int(np.argmin(np.abs(s_grid - path.vertex_s[v])))
-                v_lim[k] = 0.0
         return v_lim, a_lim
 
-    def _accel_limited(self, s: np.ndarray, v_lim: np.ndarray, a_lim: np.ndarray):
+    @staticmethod
+    def _accel_limited(s: np.ndarray, v_lim: np.ndarray, a_lim: np.ndarray, v0: float, v1: float):
         ds = np.diff(s)
         n = len(s)
         vf = np.empty(n)
-        vf[0] = self.v_start
+        vf[0] = v0
         # Overspeed at the start (braking plans) decays at the acceleration limit.
-        brake = np.sqrt(np.maximum(0.0, self.v_start ** 2 - 2 * a_lim[0] * s))
+        brake = np.sqrt(np.maximum(0.0, v0 ** 2 - 2 * a_lim[0] * s))
         cap = np.maximum(v_lim, brake)
         for i in range(n - 1):
             vf[i + 1] = min(cap[i + 1], math.sqrt(vf[i] ** 2 + 2 * a_lim[i] * ds[i]))
         vb = vf
-        vb[-1] = min(vb[-1], self.v_end)
+        vb[-1] = min(vb[-1], v1)
         for i in range(n - 2, -1, -1):
             vb[i] = min(vb[i], math.sqrt(vb[i + 1] ** 2 + 2 * a_lim[i] * ds[i]))
         vmean = np.maximum(0.5 * (vb[1:] + vb[:-1]), 1e-6)
@@ -124,9 +142,10 @@ class TimedPath:
         t_u = np.arange(0.0, t[-1] + DT_GRID_S, DT_GRID_S)
         return t_u, np.interp(t_u, t, vb)
 
-    def _smooth(self, t_u, v_u, window: float, L: float):
+    @staticmethod
+    def _smooth(t_u, v_u, window: float, L: float, v0: float, v1: float):
         n_w = max(1, int(round(window / DT_GRID_S)))
-        pad = np.concatenate([np.full(n_w - 1, self.v_start), v_u, np.full(n_w - 1, self.v_end)])
+        pad = np.concatenate([np.full(n_w - 1, v0), v_u, np.full(n_w - 1, v1)])
         v_f = np.convolve(pad, np.full(n_w, 1.0 / n_w), mode="valid")
         s_f = np.concatenate([[0.0], np.cumsum(0.5 * (v_f[1:] + v_f[:-1]) * DT_GRID_S)])
         if s_f[-1] > 1e-9:
