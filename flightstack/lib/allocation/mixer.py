@@ -13,6 +13,7 @@ and `rejected_count` goes up.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -58,8 +59,19 @@ class MixerOutputs:
     rate_torque_B: np.ndarray  # the rate loop's corrective torque
 
 
+_BITS = np.arange(N_ROTORS)
+
+
 def _finite(*arrays) -> bool:
-    return all(np.all(np.isfinite(np.asarray(a, dtype=float))) for a in arrays)
+    # A sum is finite iff every term is (short of overflow): one cheap reduction per array.
+    try:
+        return all(math.isfinite(float(np.sum(a))) for a in arrays)
+    except (TypeError, ValueError):
+        return False
+
+
+def _bits(mask: int) -> np.ndarray:
+    return ((int(mask) >> _BITS) & 1).astype(bool)
 
 
 class Mixer:
@@ -99,15 +111,14 @@ class Mixer:
         stopped = np.zeros(n, dtype=bool)
         if failure is None:
             return eta, stopped
-        stopped = np.array([(failure.motor_stop_mask >> i) & 1 for i in range(n)], dtype=bool)
+        stopped = _bits(failure.motor_stop_mask)
         mode = self.config.failure_mode
         if mode == 1:
-            flagged = np.array([(failure.motor_failure_mask >> i) & 1 for i in range(n)], dtype=bool)
-            eta[flagged] = 0.0
+            eta[_bits(failure.motor_failure_mask)] = 0.0
         elif mode == 2:
             est = np.asarray(failure.effectiveness, dtype=float)
             if est.shape == (n,) and _finite(est):
-                eta = np.clip(est, 0.0, 1.0)
+                eta = np.minimum(np.maximum(est, 0.0), 1.0)
                 eta[eta < self.config.eta_min] = 0.0
         eta[stopped] = 0.0
         return eta, stopped
@@ -118,7 +129,7 @@ class Mixer:
         T_max = md.limits.thrust_max_N
         eta_alloc, stopped = self.allocation_effectiveness(inp.failure)
         removed = (eta_alloc <= 0.0) & ~stopped
-        handled = int(sum(1 << i for i in range(n) if eta_alloc[i] <= 0.0))
+        handled = int(((eta_alloc <= 0.0) << _BITS).sum())
         nan6 = np.full(6, np.nan)
         joints = self._joint_command(now_us, inp)
         if not inp.armed:
@@ -150,7 +161,7 @@ class Mixer:
         w = np.asarray(st.w_B, dtype=float)
         mp = self._mass(phi, psi)
         B_c = shift_moments(effectiveness_matrix(md, phi, psi), mp.com_B)
-        t_plan = np.clip(eta_plan * T_plan, 0.0, T_max)
+        t_plan = np.minimum(np.maximum(eta_plan * T_plan, 0.0), T_max)
         wrench = B_c @ t_plan
         integrate = not inp.landed
         if inp.landed:
@@ -168,7 +179,7 @@ class Mixer:
         with np.errstate(divide="ignore", invalid="ignore"):
             T_cmd = np.where(eta_alloc > 0.0, alloc.t / np.where(eta_alloc > 0.0, eta_alloc, 1.0), 0.0)
         T_cmd[removed] = c.probe_thrust_N
-        T_cmd = np.clip(T_cmd, 0.0, T_max)
+        T_cmd = np.minimum(np.maximum(T_cmd, 0.0), T_max)
         self._last_T = T_cmd
         self._unallocated_tau = alloc.unallocated[0:3]
         out = motor_outputs(T_cmd, T_max, True, stopped, c.pwm)

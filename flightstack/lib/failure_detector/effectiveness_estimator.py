@@ -26,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightstack.lib.allocation.effectiveness import shift_moments
+from flightstack.lib.allocation.effectiveness import cross, shift_moments
 from flightstack.lib.allocation.mass_properties import mass_properties
-from flightstack.model.m4 import M4Model, effectiveness_matrix
+from flightstack.model.m4 import SPIN, M4Model, effectiveness_matrix
 
 
 @dataclass(frozen=True)
@@ -41,6 +41,13 @@ class EstimatorConfig:
     p_max: float = 0.25  # covariance cap (unexcited rotors)
     eta_min: float = 0.0
     eta_max: float = 1.3
+    # Model uncertainty turned into measurement noise, so fast manoeuvres (where a wrong
+    # rotor time constant or inertia shows most) move the estimate less than steady flight:
+    # rotor lag error ~ tau_unc * tau * dT/dt per rotor, inertia error ~ inertia_unc * dH/dt,
+    # reaction-moment error ~ k_moment_unc * sum_i SPIN_i k T_i n_i (zero in a balanced hover).
+    tau_unc: float = 0.5
+    inertia_unc: float = 0.2
+    k_moment_unc: float = 0.15  # the rotors' shared reaction-moment coefficient
     mass_model: str = "plant"
 
 
@@ -77,6 +84,7 @@ class EffectivenessEstimator:
         self.rate_hz = rate_hz
         self.config = config
         self._alpha_motor_tau = model.motor_time_constant_s
+        self._spin_k = np.asarray(SPIN, dtype=float) * model.k_moment
         self.eta = np.ones(4)
         self.P = np.eye(4) * config.p_init
         self.T_applied = np.zeros(4)
@@ -92,6 +100,9 @@ class EffectivenessEstimator:
         fs = self.rate_hz
         self._lp_y = _Biquad(self.config.lpf_hz, fs, 6)
         self._lp_H = _Biquad(self.config.lpf_hz, fs, (6, 4))
+        self._lp_J = _Biquad(self.config.lpf_hz, fs, (6, 4))
+        self._lp_dH = _Biquad(self.config.lpf_hz, fs, 3)
+        self._lp_k = _Biquad(self.config.lpf_hz, fs, 3)
         self._prev = None
 
     def reset(self, eta: np.ndarray | None = None) -> None:
@@ -123,8 +134,8 @@ class EffectivenessEstimator:
         w = gyro_B
         rdot = mp.point_dr_dphi * phi_rate[mp.point_leg][:, None]
         cdot = (mp.point_mass_kg[:, None] * rdot).sum(axis=0) / mp.mass_kg
-        Pi = np.cross(w, mp.com_B) + cdot
-        rel = np.cross(mp.point_r_B - mp.com_B, rdot - cdot)
+        Pi = cross(w, mp.com_B) + cdot
+        rel = cross(mp.point_r_B - mp.com_B, rdot - cdot)
         H = mp.inertia_com_B @ w + (mp.point_mass_kg[:, None] * rel).sum(axis=0)
         return dict(m=mp.mass_kg, f=accel_B, w=w, Pi=Pi, H=H, B_c=B_c)
 
@@ -144,19 +155,28 @@ class EffectivenessEstimator:
         H = 0.5 * (cur["H"] + prev["H"])
         f = 0.5 * (cur["f"] + prev["f"])
         m = cur["m"]
-        F = m * (f + (cur["Pi"] - prev["Pi"]) / dt_s + np.cross(w, Pi))
-        tau = (cur["H"] - prev["H"]) / dt_s + np.cross(w, H) + self.model.gamma_damping * w
+        F = m * (f + (cur["Pi"] - prev["Pi"]) / dt_s + cross(w, Pi))
+        dH = (cur["H"] - prev["H"]) / dt_s
+        tau = dH + cross(w, H) + self.model.gamma_damping * w
         y = self._lp_y(np.concatenate([tau, F]))
         T_mid = 0.5 * (cur["T"] + prev["T"])
-        Phi = self._lp_H(0.5 * (cur["B_c"] + prev["B_c"]) * T_mid[None, :])
-        self._update(dt_s, y, Phi)
+        B_mid = 0.5 * (cur["B_c"] + prev["B_c"])
+        Phi = self._lp_H(B_mid * T_mid[None, :])
+        # Model-uncertainty noise, filtered like the signals it corrupts.
+        dT = (cur["T"] - prev["T"]) / dt_s
+        J = self._lp_J(B_mid * (c.tau_unc * self._alpha_motor_tau * dT)[None, :])
+        dH_f = self._lp_dH(c.inertia_unc * dH)
+        v_k = self._lp_k(c.k_moment_unc * (B_mid[3:6] * (self._spin_k * T_mid)[None, :]).sum(axis=1))
+        R = self._R + J @ J.T
+        R[0:3, 0:3] += np.diag(dH_f * dH_f) + np.outer(v_k, v_k)
+        self._update(dt_s, y, Phi, R)
         return self.eta
 
-    def _update(self, dt_s: float, y: np.ndarray, Phi: np.ndarray) -> None:
+    def _update(self, dt_s: float, y: np.ndarray, Phi: np.ndarray, R: np.ndarray) -> None:
         c = self.config
         P = self.P + np.eye(4) * (c.q_per_sqrt_s ** 2 * dt_s)
         r = y - Phi @ self.eta
-        S = Phi @ P @ Phi.T + self._R
+        S = Phi @ P @ Phi.T + R
         Sinv_r = np.linalg.solve(S, r)
         self.nis = float(r @ Sinv_r)  # normalised innovation squared (diagnostics)
         self.innovation = r

@@ -103,7 +103,10 @@ class RotorFailureIsolator:
                 loss = min(max(1.0 - e, 0.0), 1.0)
                 settled = self._settled(i, now_us)
                 if self._announced_loss[i] is None:
-                    if settled or now_us - self.flag_time_us[i] >= c.announce_max_s * 1e6:
+                    # Name the loss once it has settled (or after announce_max_s), and only
+                    # while the estimate still says failed.
+                    due = settled or now_us - self.flag_time_us[i] >= c.announce_max_s * 1e6
+                    if due and e < c.threshold:
                         events.append(self._event(i, loss))
                 elif settled and loss >= self._announced_loss[i] + c.reannounce_step:
                     events.append(self._event(i, loss))

@@ -76,7 +76,8 @@ class HoverController:
 
 class Rig:
     def __init__(self, seed: int = 0, params: dict | None = None, model: M4Model = NOMINAL,
-                 p0=(0.0, 0.0, -5.0), noise_scale: float = 1.0, **ctrl):
+                 p0=(0.0, 0.0, -5.0), noise_scale: float = 1.0, fd_model: M4Model | None = None, **ctrl):
+        """fd_model: the failure detector's own model, when it should differ from the plant's."""
         from sitl.lockstep import LockstepRunner
         from sitl.plant import Plant
         from sitl.sensors import SensorConfig, SensorSuite
@@ -92,7 +93,7 @@ class Rig:
         self.sensors = SensorSuite(SensorConfig(scale=noise_scale), rng, LocalProjection())
         self.scheduler = Scheduler()
         self.ctrl = self.scheduler.add(HoverController(bus, model, p_ref=p0, **ctrl))
-        self.fd = self.scheduler.add(FailureDetectorModule(bus, self.params, model))
+        self.fd = self.scheduler.add(FailureDetectorModule(bus, self.params, fd_model or model))
         self.mixer = self.scheduler.add(MixerModule(bus, self.params, model))
         bus.publish(VehicleStatus(0, NavState.AUTO_LOITER, ArmingState.ARMED))
         self.runner = LockstepRunner(self.plant, self.sensors, None, bus, self.scheduler, truth_state=True)

@@ -6,9 +6,12 @@ at 5 s."""
 import math
 import re
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
+from flightstack.model.m4 import NOMINAL
 from mixer_sitl_helpers import Rig
 
 
@@ -89,8 +92,9 @@ def test_profile_allocation_with_the_estimate_keeps_the_attitude(thesis_profile)
     assert rig.mixer.core.fallback_count == 0
 
 
-def test_complete_loss_from_healthy_is_flagged_within_0_2_s():
-    rig = Rig(seed=4)
+@pytest.mark.parametrize("fd_model", [NOMINAL, "mismatched"], ids=["matched", "mismatched"])
+def test_complete_loss_from_healthy_is_flagged_within_0_2_s(fd_model):
+    rig = Rig(seed=4, fd_model=MISMATCHED if fd_model == "mismatched" else fd_model)
     try:
         rig.run(1.0)
         rig.set_effectiveness([1, 0.0, 1, 1])  # rotor 2 (rear left) stops producing thrust
@@ -122,10 +126,18 @@ def _leg_motion(t):
     return a * _W1 ** 2 * np.cos(_W1 * t), b * _W2 ** 2 * np.cos(_W2 * t)
 
 
-def test_no_false_alarm_through_aggressive_manoeuvres():
+# The detector's own model off from the plant's: 5 % heavier body, reaction moment +10 %,
+# rotor time constant 30 ms instead of 20 ms.
+MISMATCHED = replace(NOMINAL, body_mass_kg=NOMINAL.body_mass_kg * 1.05, k_moment=NOMINAL.k_moment * 1.1,
+                     motor_time_constant_s=0.03)
+
+
+@pytest.mark.parametrize("fd_model", [NOMINAL, MISMATCHED], ids=["matched", "mismatched"])
+def test_no_false_alarm_through_aggressive_manoeuvres(fd_model):
     """Roll +-35 deg, pitch +-25 deg, 120 deg heading steps, rates to ~6 rad/s, all four legs
     moving asymmetrically (joint accelerations to ~12 rad/s^2), with sensor noise."""
-    rig = Rig(seed=2, p0=(0.0, 0.0, -20.0), attitude_fn=_aggressive_attitude, joint_fn=_leg_motion)
+    rig = Rig(seed=2, p0=(0.0, 0.0, -20.0), attitude_fn=_aggressive_attitude, joint_fn=_leg_motion,
+              fd_model=fd_model)
     try:
         rig.run(8.0)
     finally:
