@@ -34,7 +34,7 @@ def _client(a) -> GcsClient:
 
 
 def cmd_mission(a) -> int:
-    from mavlink.plan_io import read_plans, write_plans
+    from flightstack.lib.mission_files import read_plans, write_plans
 
     if a.action == "upload":
         if not a.file:

@@ -153,6 +153,12 @@ class GcsClient:
         self._heartbeat(force=True)
         return m
 
+    def wait_armable(self, timeout_s: float = 30.0) -> bool:
+        """Wait for SYS_STATUS's PREARM_CHECK health bit (what MAVSDK's is_armable reads)."""
+        bit = MAV.MAV_SYS_STATUS_PREARM_CHECK
+        return self.recv(lambda m: m.get_type() == "SYS_STATUS" and self._from_vehicle(m)
+                         and m.onboard_control_sensors_health & bit, timeout_s) is not None
+
     def mode(self) -> str:
         hb = self.vehicle_heartbeat
         return mode_name(hb.custom_mode) if hb is not None else "UNKNOWN"

@@ -35,12 +35,19 @@ class LinkConfig:
     mode: str = "normal"  # PX4 mavlink mode: normal (GCS) or onboard (API): picks the stream rates
 
 
-def default_link_config(name: str, instance: int = 0) -> LinkConfig:
-    """PX4 SITL's ports for vehicle instance i (px4-rc.mavlink)."""
+PORT_OFFSET_ENV = "M4_MAVLINK_PORT_OFFSET"
+
+
+def default_link_config(name: str, instance: int = 0, port_offset: int | None = None) -> LinkConfig:
+    """PX4 SITL's ports for vehicle instance i (px4-rc.mavlink): GCS 18570+i -> 14550,
+    API 14580+i -> 14540+i. $M4_MAVLINK_PORT_OFFSET (default 0) shifts all four ports,
+    remote ones included, so several SITLs on one machine (tests, users) never cross-talk."""
+    off = int(os.environ.get(PORT_OFFSET_ENV, "0") or 0) if port_offset is None else port_offset
     if name == "gcs":
-        return LinkConfig("gcs", 18570 + instance, 14550, link_id=0, mode="normal")
+        return LinkConfig("gcs", 18570 + instance + off, 14550 + off, link_id=0, mode="normal")
     if name == "api":
-        return LinkConfig("api", 14580 + instance, min(14540 + instance, 14549), link_id=1, mode="onboard")
+        return LinkConfig("api", 14580 + instance + off, min(14540 + instance, 14549) + off, link_id=1,
+                          mode="onboard")
     raise ValueError(f"unknown link {name!r}: use 'gcs', 'api' or a LinkConfig")
 
 

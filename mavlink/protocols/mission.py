@@ -8,7 +8,8 @@ switches the requests to float MISSION_REQUEST as PX4 does. Download MISSION_REQ
 MISSION_COUNT -> REQUEST(_INT)/ITEM_INT -> the GCS's ACK, always answering with ITEM_INT.
 PX4 numbering: seq 0 is the first real item. A finished upload is validated as a whole;
 only then is a `Mission` published (the navigator stores it), so a failed or abandoned
-upload never stores anything. MISSION, FENCE and RALLY are separate plans.
+upload never stores anything. MISSION, FENCE and RALLY are separate plans; validation is
+flightstack.lib.navigator.validation.validate_mission (a MISSION also against the stored fence).
 """
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ MISSIONPLANNER_COMPID = 190
 ACCEPTED, ERROR, UNSUPPORTED, NO_SPACE, INVALID_SEQUENCE, CANCELLED = 0, 1, 3, 4, 13, 15
 INT32_MIN, INT32_MAX = -2**31, 2**31 - 1
 
-Validator = Callable[[tuple, int, object, object], tuple[int, str]]
+Validator = Callable[..., tuple[int, str]]  # validate_mission(items, type, params, home, fence=())
 
 
 @dataclass(frozen=True)
@@ -85,29 +86,9 @@ def item_from_msg(m, mission_type: int) -> MissionItem:
                        autocontinue=int(m.autocontinue), mission_type=mission_type)
 
 
-def standin_validate(items, mission_type, params, home) -> tuple[int, str]:
-    """Basic checks until flightstack.lib.navigator.validation lands."""
-    frames = {0, 2, 3, 5, 6} if mission_type == MISSION else {0, 3, 5, 6}
-    for i, it in enumerate(items):
-        if it.frame not in frames:
-            return 2, f"item {i}: frame {it.frame} not supported"
-        if not all(math.isfinite(v) for v in (it.z,)):
-            return 12, f"item {i}: altitude is not a number"
-        if it.frame in GLOBAL_FRAMES and not (abs(it.x) <= 90e7 and abs(it.y) <= 180e7):
-            return 10, f"item {i}: latitude/longitude out of range"
-        if mission_type == FENCE and it.command not in (5001, 5002, 5003, 5004):
-            return 3, f"item {i}: command {it.command} is not a fence item"
-        if mission_type == RALLY and it.command != 5100:
-            return 3, f"item {i}: command {it.command} is not a rally point"
-    return 0, ""
-
-
 def default_validator() -> Validator:
-    try:
-        from flightstack.lib.navigator.validation import validate_mission
-        return validate_mission
-    except ImportError:
-        return standin_validate
+    from flightstack.lib.navigator.validation import validate_mission
+    return validate_mission
 
 
 @dataclass
@@ -218,14 +199,16 @@ class MissionProtocol:
         items = tuple(t.items)
         self.t = _Transfer()
         validator = self.validator or default_validator()
-        try:
-            result, text = validator(items, t.mission_type, params, home)
+        try:  # a MISSION is also checked against the stored geofence
+            fence = self._items(FENCE) if t.mission_type == MISSION else ()
+            result, text = validator(items, t.mission_type, params, home, fence=fence)
         except Exception as e:  # a validator bug must not leave a half-accepted plan
             result, text = ERROR, f"validation failed: {type(e).__name__}: {e}"
         if int(result) != ACCEPTED:
             self.counters["uploads_refused"] += 1
-            return [self._ack(src, t.addr, int(result), t.mission_type),
-                    Text(f"Mission rejected: {text}" if text else "Mission rejected")]
+            if not text.startswith("Mission rejected"):
+                text = f"Mission rejected: {text}" if text else "Mission rejected"
+            return [self._ack(src, t.addr, int(result), t.mission_type), Text(text)]
         crc = mission_crc(items)
         self.counters["uploads_accepted"] += 1
         mission = Mission(timestamp_us=now_us, mission_type=t.mission_type, items=items, mission_id=crc)
