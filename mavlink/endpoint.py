@@ -38,6 +38,7 @@ CMD_REQUEST_MESSAGE, CMD_REQUEST_PROTOCOL_VERSION, CMD_REQUEST_AUTOPILOT_CAPABIL
 CMD_DO_SET_MODE, CMD_DO_SET_MISSION_CURRENT = 176, 224
 INBOUND_BUDGET = 2000  # messages per link per poll; the rest wait for the next poll
 STATUSTEXT_LEN = 50
+TLOG_SENT = 3
 
 
 class _Link:
@@ -198,7 +199,7 @@ class MavlinkEndpoint:
         if verdict is not None:
             return  # counted by the signing state
         self.counters["rx_messages"] += 1
-        self._log(frame, now_us)
+        self._log(frame, now_us, ln.config.link_id & 3)
         if m.get_srcSystem() == self.sysid and m.get_srcComponent() == COMPID:
             self.counters["rx_own_echo"] += 1
             return
@@ -511,12 +512,14 @@ class MavlinkEndpoint:
             return
         enc.seq = (enc.seq + 1) % 256
         ln.udp.send(buf, addr)
-        self._log(buf, self.now_us)
+        self._log(buf, self.now_us, TLOG_SENT)
 
-    def _log(self, frame: bytes, now_us: int) -> None:
+    def _log(self, frame: bytes, now_us: int, link: int) -> None:
+        """tlog time = wall clock at start + simulated time; the two low bits say where the
+        frame came from (the link id) or 3 for what we sent, as MAVProxy marks its tlogs."""
         if self._tlog is not None:
             try:
-                self._tlog.write(frame, self._wall0_us + now_us)
+                self._tlog.write(frame, self._wall0_us + now_us, link)
             except Exception:
                 pass
 

@@ -122,3 +122,27 @@ def test_bus_mission_updates_the_served_copy(harness):
     harness.bus.publish(Mission(0, 0, items, 55))  # e.g. the navigator restoring its stored plan
     harness.step(1)
     assert harness.ep._missions[0].items == items
+
+
+def test_tlog_marks_direction(tmp_path):
+    from flightstack.logger.tlog import read_tlog
+    from mav_harness import Harness
+    path = str(tmp_path / "flight.tlog")
+    h = Harness()
+    h.ep.close()
+    h.ep = type(h.ep)(h.bus, h.params, links=(h.gcs_cfg, h.api_cfg), tlog=path)
+    h.ep.start()
+    try:
+        c = h.client()
+        h.step(5)
+        c.connect(2)
+        c.conn.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+        h.run_until(lambda: h.ep.links["gcs"].udp.pending() > 0, 2)
+        h.step(2)
+    finally:
+        h.close()
+    seen = {}
+    for _, m in read_tlog(path):
+        seen.setdefault(m.get_type(), set()).add(getattr(m, "_link", None))
+    assert seen["COMMAND_LONG"] == {0} and seen["HEARTBEAT"] >= {0, 3}  # theirs on link 0, ours 3
+    assert seen["COMMAND_ACK"] == {3}
