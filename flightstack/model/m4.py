@@ -187,14 +187,21 @@ def rotor_geometry(model: M4Model, i: int, phi, psi, m=math):
     return r, n
 
 
+_FORE = np.asarray(LEG_FORE, dtype=float)
+_SIDE = np.asarray(LEG_SIDE, dtype=float)
+_SPIN = np.asarray(SPIN, dtype=float)
+
+
 def rotor_geometry_np(model: M4Model, phi: np.ndarray, psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """All four rotors at once: (r_B[4,3], n_B[4,3]) for joint-angle arrays phi[4], psi[4]."""
-    r = np.empty((N_ROTORS, 3))
-    n = np.empty((N_ROTORS, 3))
-    for i in range(N_ROTORS):
-        ri, ni = rotor_geometry(model, i, float(phi[i]), float(psi[i]))
-        r[i] = ri
-        n[i] = ni
+    """All four rotors at once: (r_B[4,3], n_B[4,3]) for joint-angle arrays phi[4], psi[4].
+
+    The same formulas as rotor_geometry, vectorised (the allocator calls it every tick)."""
+    phi = np.asarray(phi, dtype=float)
+    psi = np.asarray(psi, dtype=float)
+    sp, cp, ss, cs = np.sin(phi), np.cos(phi), np.sin(psi), np.cos(psi)
+    L = model.leg_length_m
+    r = np.column_stack((_FORE * (model.hip_x_m + L * cp), _SIDE * model.hip_y_m, L * sp))
+    n = np.column_stack((cs * _FORE * sp, -_SIDE * ss, -cs * cp))
     return r, n
 
 
@@ -203,10 +210,19 @@ def effectiveness_matrix(model: M4Model, phi: np.ndarray, psi: np.ndarray) -> np
 
     Column i = [r_i x n_i + SPIN_i k n_i ; n_i]. Moments about the hip-plane origin; the
     centre-of-mass shift with posture is the caller's concern (see `com_B`)."""
-    r, n = rotor_geometry_np(model, phi, psi)
-    spin = np.asarray(SPIN, dtype=float)[:, None]
-    torque = np.cross(r, n) + spin * model.k_moment * n
-    return np.vstack([torque.T, n.T])
+    phi = np.asarray(phi, dtype=float)
+    psi = np.asarray(psi, dtype=float)
+    sp, cp, ss, cs = np.sin(phi), np.cos(phi), np.sin(psi), np.cos(psi)
+    L = model.leg_length_m
+    rx, ry, rz = _FORE * (model.hip_x_m + L * cp), _SIDE * model.hip_y_m, L * sp
+    nx, ny, nz = cs * _FORE * sp, -_SIDE * ss, -cs * cp
+    km = _SPIN * model.k_moment
+    B = np.empty((6, N_ROTORS))
+    B[0] = ry * nz - rz * ny + km * nx  # r x n + reaction moment
+    B[1] = rz * nx - rx * nz + km * ny
+    B[2] = rx * ny - ry * nx + km * nz
+    B[3], B[4], B[5] = nx, ny, nz
+    return B
 
 
 def com_B(model: M4Model, phi: np.ndarray) -> np.ndarray:
