@@ -44,10 +44,10 @@ def test_retransmission_is_idempotent(harness):
     c = harness.client(sysid=255, compid=190)
     harness.step(110)
     c.connect(2)
-    c.conn.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
-    c.conn.mav.command_long_send(1, 1, 400, 1, 1, 0, 0, 0, 0, 0, 0)  # retry before the answer
     udp = harness.ep.links["gcs"].udp
     n0 = udp.counters["rx_frames"]
+    c.conn.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+    c.conn.mav.command_long_send(1, 1, 400, 1, 1, 0, 0, 0, 0, 0, 0)  # retry before the answer
     harness.run_until(lambda: udp.counters["rx_frames"] >= n0 + 2, 2)
     harness.step(2)
     c.conn.mav.command_long_send(1, 1, 400, 2, 1, 0, 0, 0, 0, 0, 0)  # retry after the answer
