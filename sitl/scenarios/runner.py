@@ -141,7 +141,8 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
     simulation exists (the stack bench attaches a MAVLink endpoint there)."""
     from sitl.sim import SimOptions, Simulation
 
-    params = {"SYS_FAILURE_EN": 1, **scn.params}
+    # As MAVSDK flies PX4: take-off altitude through MIS_TAKEOFF_ALT, NAV_TAKEOFF without p7.
+    params = {"SYS_FAILURE_EN": 1, "MIS_TAKEOFF_ALT": scn.takeoff_alt_m, **scn.params}
     opts = SimOptions(articulation=scn.articulation, config=scn.config, seed=scn.seed,
                       truth_state=scn.truth_state, noise_scale=scn.sensor_noise_scale,
                       wind_N=scn.wind_N, params=params, profile=profile,
@@ -171,7 +172,7 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
         else:
             sim.command(MAV_CMD_ARM, 1.0)
             sim.run_for(0.1)
-            sim.command(MAV_CMD_NAV_TAKEOFF, *([math.nan] * 6), scn.takeoff_alt_m)
+            sim.command(MAV_CMD_NAV_TAKEOFF)
 
         def airborne_at_alt():
             gt = rec.last_truth
