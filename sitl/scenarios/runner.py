@@ -155,7 +155,7 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
     ulog = None
     if out_dir and write_logs:
         ulog = _start_ulog(sim, os.path.join(out_dir, "flight.ulg"), scn)
-    prog = _Progress(scn.name, scn.duration_s, progress)
+    prog = _Progress(scn.name, scn.duration_s, progress and sys.stderr.isatty())
     wall0 = time.perf_counter()
     try:
         plan = build_plan(scn, sim.projection)
