@@ -14,11 +14,10 @@ flightstack.lib.navigator.validation.validate_mission (a MISSION also against th
 from __future__ import annotations
 
 import math
-import struct
-import zlib
 from dataclasses import dataclass, field
 from typing import Callable
 
+from flightstack.lib.navigator.mission_store import mission_crc  # one plan id, shared with the navigator
 from flightstack.topics import Mission, MissionItem
 from mavlink.dialect import GLOBAL_FRAMES, MAV, MISSION_FRAME, MissionAckExt, MissionCountExt
 
@@ -52,16 +51,6 @@ class Publish:
 class Text:
     text: str
     severity: int = 2  # critical, as PX4's mission errors
-
-
-def mission_crc(items) -> int:
-    """CRC32 of a plan (PX4 reports it as mission_id / opaque_id)."""
-    crc = 0
-    for it in items:
-        crc = zlib.crc32(struct.pack("<BHB4fiifB", it.frame & 0xFF, it.command & 0xFFFF, it.autocontinue & 0xFF,
-                                     it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z,
-                                     it.mission_type & 0xFF), crc)
-    return crc
 
 
 def _to_int32(v: float, scale: float) -> int:
