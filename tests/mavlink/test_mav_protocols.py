@@ -137,7 +137,11 @@ def test_tlog_marks_direction(tmp_path):
         h.step(5)
         c.connect(2)
         c.conn.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
-        h.run_until(lambda: h.ep.links["gcs"].udp.pending() > 0, 2)
+
+        def acked():
+            h.step()
+            return any(x.command == 400 for x in h.stack.commands)
+        assert h.run_until(acked, 3)
         h.step(2)
     finally:
         h.close()
