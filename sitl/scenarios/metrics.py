@@ -120,9 +120,14 @@ def compute(rec: FlightRecorder, scn: Scenario, t0_s: float, faults: list[Resolv
             m["yaw_rate_recovery_s"] = None
         post = t >= complete.t_s
         m["alt_loss_after_complete_m"] = float(max(0.0, (pos[post, 2] - pos[np.argmin(np.abs(t - complete.t_s)), 2]).max()))
-    if faults:
-        ref_alt = path_N[0][2] if len(path_N) else pos[0, 2]
-        m["max_alt_err_after_fault_m"] = float(np.abs(pos[after, 2] - _alt_ref(pos[after], path_N, ref_alt)).max())
+    if faults and after.any():
+        # Against the navigator's reference altitude at the same time (it descends to land).
+        tr, R = rec.ref.arrays()
+        if R.size:
+            z_ref = np.interp(t_abs[after], tr, R[:, 2])
+        else:
+            z_ref = np.full(int(after.sum()), path_N[0][2])
+        m["max_alt_err_after_fault_m"] = float(np.abs(pos[after, 2] - z_ref).max())
 
     # Waypoints: closest approach to each.
     if len(waypoints_N):
@@ -175,11 +180,6 @@ def _at(t, y, when):
     if when > t[-1]:
         return None
     return float(y[int(np.argmin(np.abs(t - when)))])
-
-
-def _alt_ref(pos, path_N, default):
-    return np.array([path_N[np.argmin(np.linalg.norm(path_N[:, :2] - p[:2], axis=1))][2]
-                     if len(path_N) else default for p in pos])
 
 
 def _path_heading(pos, path_N):
