@@ -126,7 +126,6 @@ class UdpLink:
 
     def _ingest(self, parser, data: bytes, addr) -> None:
         c = self.counters
-        c["rx_datagrams"] += 1
         c["rx_bytes"] += len(data)
         # Each datagram parses on its own: a truncated frame never poisons the next one.
         parser.buf = bytearray()
@@ -138,17 +137,18 @@ class UdpLink:
         except Exception as e:  # pymavlink raises a few non-MAVError types on odd input
             c["rx_parse_errors"] += 1
             self._push(("bad", f"parse error: {type(e).__name__}", addr))
-            return
-        for m in msgs:
+            msgs = None
+        for m in msgs or ():
             if m.get_type() == "BAD_DATA":
                 c["rx_bad"] += 1
                 self._push(("bad", str(getattr(m, "reason", "bad data")), addr))
             else:
                 c["rx_frames"] += 1
                 self._push(("msg", m, addr))
-        if parser.buf_len() > 0:
+        if msgs is not None and parser.buf_len() > 0:
             c["rx_truncated"] += 1
             self._push(("bad", "truncated frame", addr))
+        c["rx_datagrams"] += 1  # last: once counted, everything from it is queued
 
     def _push(self, item) -> None:
         if len(self._queue) >= self.QUEUE_MAX:
