@@ -140,11 +140,11 @@ class UdpLink:
             msgs = None
         for m in msgs or ():
             if m.get_type() == "BAD_DATA":
-                c["rx_bad"] += 1
                 self._push(("bad", str(getattr(m, "reason", "bad data")), addr))
+                c["rx_bad"] += 1
             else:
-                c["rx_frames"] += 1
                 self._push(("msg", m, addr))
+                c["rx_frames"] += 1
         if msgs is not None and parser.buf_len() > 0:
             c["rx_truncated"] += 1
             self._push(("bad", "truncated frame", addr))
