@@ -19,7 +19,29 @@ from mav_harness import FENCE, RALLY, square
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 BIN = os.path.join(ROOT, ".venv", "bin")
-OFFSET = 1000 + 100 * (os.getpid() % 30)
+
+
+def _free_offset() -> int:
+    """A port offset whose SITL ports (and our listeners) are all free right now."""
+    import socket
+    for k in range(30):
+        off = 1000 + 100 * ((os.getpid() + k) % 30)
+        socks = []
+        try:
+            for port in (18570, 14580, 14550, 14540, 14560):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", port + off))
+            return off
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no free UDP port block for a test SITL")
+
+
+OFFSET = _free_offset()
 GCS_REMOTE, OBSERVER = 14550 + OFFSET, 14560 + OFFSET
 
 
