@@ -6,7 +6,6 @@ The SITL runs with $M4_MAVLINK_PORT_OFFSET so it never talks to another SITL on 
 machine; otherwise it is exactly what a user starts."""
 import os
 import subprocess
-import sys
 import threading
 import time
 
