@@ -150,11 +150,22 @@ def compute(rec: FlightRecorder, scn: Scenario, t0_s: float, faults: list[Resolv
             m["turn_mean_speed_m_s"] = float(speed[near].mean())
             m["turn_peak_cross_track_m"] = float(ct[near[flying]].max())
             m["turn_floor_m"] = turn_floor_m(m["turn_min_speed_m_s"], scn.turn.angle_deg, thrust_to_weight)
-            yaw_ref = _path_heading(pos[near], path_N)
+            # Heading held: against the navigator's yaw reference (the thesis keeps the
+            # robot pointing one way through the turn); where it leaves yaw free, the
+            # heading at take-off complete.
+            tr, R = rec.ref.arrays()
+            yaw_hold = float(X[np.argmax(flying), 8])
+            if R.size:
+                k = np.searchsorted(tr, t_abs[near]).clip(0, len(tr) - 1)
+                yaw_ref = np.where(np.isfinite(R[k, 6]), R[k, 6], yaw_hold)
+            else:
+                yaw_ref = np.full(int(near.sum()), yaw_hold)
             m["turn_max_yaw_err_deg"] = float(np.degrees(np.abs(
-                [wrap_pi(a - b) for a, b in zip(X[near, 8], yaw_ref)])).max()) if scn.criteria.max_yaw_err_deg else None
-        cruise = flying & (d_corner > 30.0) & (pos[:, 0] < corner_N[0])
-        m["cruise_speed_m_s"] = float(np.median(speed[cruise])) if cruise.any() else None
+                [wrap_pi(a - b) for a, b in zip(X[near, 8], yaw_ref)])).max())
+            # Entry speed: where the vehicle comes within 25 m of the corner.
+            m["turn_entry_speed_m_s"] = float(speed[np.argmax(near)])
+            # The issue's floor is a distance from the corner vertex: report that beside it.
+            m["turn_corner_miss_m"] = float(d_corner[near].min())
 
     # Estimator errors (estimate vs truth at the estimate's samples).
     te, E = rec.est.arrays()
@@ -180,19 +191,6 @@ def _at(t, y, when):
     if when > t[-1]:
         return None
     return float(y[int(np.argmin(np.abs(t - when)))])
-
-
-def _path_heading(pos, path_N):
-    """Heading of the path segment nearest to each position."""
-    out = []
-    for p in pos:
-        best, hd = math.inf, 0.0
-        for a, b in zip(path_N[:-1], path_N[1:]):
-            d = point_to_polyline(p, np.vstack([a, b]))
-            if d < best:
-                best, hd = d, math.atan2(b[1] - a[1], b[0] - a[0])
-        out.append(hd)
-    return out
 
 
 def judge(m: dict, scn: Scenario) -> tuple[bool, list[str]]:

@@ -83,7 +83,7 @@ def build_plan(scn: Scenario, proj: LocalProjection) -> Plan:
         th = math.radians(tr.angle_deg)
         end = corner + tr.exit_m * np.array([math.cos(th), math.sin(th), 0.0])
         items.append(_item(1, MAV_CMD_DO_CHANGE_SPEED, param1=1.0, param2=tr.speed_m_s, param3=-1.0))
-        items.append(_item(2, MAV_CMD_NAV_WAYPOINT, proj, corner, alt, param2=1.0))
+        items.append(_item(2, MAV_CMD_NAV_WAYPOINT, proj, corner, alt, param2=tr.acceptance_m))
         items.append(_item(3, MAV_CMD_NAV_WAYPOINT, proj, end, alt, param2=1.0))
         return Plan(tuple(items), np.vstack([start, corner, end]), np.zeros((0, 3)), None,
                     corner_N=corner)

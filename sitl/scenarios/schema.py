@@ -40,6 +40,9 @@ class Turn:
     speed_m_s: float = 14.5
     entry_m: float = 60.0  # straight leg before the corner
     exit_m: float = 50.0
+    # Acceptance radius of the corner waypoint: the navigator rounds the corner with an arc
+    # passing 0.4 of it from the vertex, which sets the corner speed sqrt(a_lat * r).
+    acceptance_m: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -192,10 +195,11 @@ def parse(data: dict[str, Any], src: str = "<inline>") -> Scenario:
         kw["waypoints"] = Waypoints(**wkw)
 
     t = data.get("turn", {})
-    _check_keys(src, "turn", t, {"angle_deg", "speed_m_s", "entry_m", "exit_m"})
+    _check_keys(src, "turn", t, {"angle_deg", "speed_m_s", "entry_m", "exit_m", "acceptance_m"})
     if t:
         kw["turn"] = Turn(**{k: _num(src, f"turn.{k}", v, *{
-            "angle_deg": (0, 180), "speed_m_s": (0.5, 30), "entry_m": (5, 500), "exit_m": (5, 500)}[k])
+            "angle_deg": (0, 180), "speed_m_s": (0.5, 30), "entry_m": (5, 500), "exit_m": (5, 500),
+            "acceptance_m": (0.1, 50)}[k])
             for k, v in t.items()})
 
     faults = data.get("fault", [])
