@@ -55,6 +55,14 @@ class NmpcConfig:
     posture_ref_rad: float = 0.05
     rk4_substeps: int = 1
     max_qp_iter: int = 12
+    # Levenberg-Marquardt proximal weights on the SQP step (x, u): without them the full-step
+    # Gauss-Newton iteration can 2-cycle on this non-convex problem; they leave its fixed
+    # points (the NLP's KKT points) unchanged.
+    prox_x: float = 0.3
+    prox_u: float = 0.03
+    # An RTI step that moves the planned attitude more than this is redone with a stronger
+    # proximal term (the linearisation is not trusted that far).
+    max_step_rad: float = 0.8
     mass_model: str = "plant"
     dead_rotor_eta: float = 0.05  # below this estimated effectiveness a rotor is planned at 0
     # A solve slower than this (wall clock) is treated as failed; 0 = off (keeps lockstep runs

@@ -68,6 +68,19 @@ class IpoptSolver:
         self._w0 = None
         self._lam_g = None
 
+    def warm_start(self, X: np.ndarray, U: np.ndarray) -> None:
+        """Start the next solve from this trajectory (slacks from its violations)."""
+        ocp = self.ocp
+        sel = np.zeros((ocp.nc, ocp.nx))
+        for j, i in enumerate(ocp.idxbx):
+            sel[j, i] = 1.0
+        if ocp.C is not None:
+            sel[len(ocp.idxbx):] = ocp.C
+        c = X[1:] @ sel.T
+        S = np.maximum(np.maximum(c - ocp.uc, ocp.lc - c), 0.0)
+        self._w0 = np.concatenate([X.ravel(), U.ravel(), S.ravel()])
+        self._lam_g = None
+
     def _unpack(self, w: np.ndarray):
         nx, nu, nc, N = self._sizes
         a = nx * (N + 1)

@@ -61,11 +61,18 @@ class RtiSolver:
         be.Zc[:ocp.nc] = ocp.Zc
         be.Rw[:] = ocp.Rw
         be.opt[0] = cfg.max_qp_iter
+        be.opt[4], be.opt[5] = cfg.prox_x, cfg.prox_u
         self._warm = False
+        self.guarded_count = 0
         self._shift_cache: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def reset(self) -> None:
         self._warm = False
+
+    @property
+    def qp(self):
+        """The QP backend with its bound buffers (NativeRti or OsqpRti)."""
+        return self._impl
 
     @property
     def X(self) -> np.ndarray:
@@ -97,6 +104,29 @@ class RtiSolver:
         if turns:
             be.X[:, yi] += 2 * np.pi * turns
 
+    def _solve_guarded(self, be) -> int:
+        """One QP; if the step is wild (attitude moving more than max_step_rad anywhere on the
+        horizon: the linearisation cannot be trusted that far), redo it from the same point
+        with 10x the proximal weights (a Levenberg-Marquardt trust region), up to 3 times."""
+        cfg = self.ocp.cfg
+        eul = self.ocp.L.eul
+        saved = (be.X.copy(), be.U.copy(), be.act_u.copy(), be.act_c.copy())
+        px, pu = be.opt[4], be.opt[5]
+        status = be.solve()
+        try:
+            for _ in range(3):
+                step = float(np.abs(be.X[:, eul] - saved[0][:, eul]).max()) if status in (0, 1) else np.inf
+                if step <= cfg.max_step_rad:
+                    break
+                self.guarded_count += 1
+                be.X[:], be.U[:], be.act_u[:], be.act_c[:] = saved
+                be.opt[4] *= 10.0
+                be.opt[5] *= 10.0
+                status = be.solve()
+        finally:
+            be.opt[4], be.opt[5] = px, pu
+        return status
+
     def solve(self, x0: np.ndarray, Xref: np.ndarray, Uref: np.ndarray, Qw: np.ndarray,
               lbu: np.ndarray, ubu: np.ndarray, P: np.ndarray, elapsed_s: float) -> SolveResult:
         be = self._impl
@@ -115,7 +145,7 @@ class RtiSolver:
         be.lbu[:] = lbu
         be.ubu[:] = ubu
         be.P[:] = P
-        status = be.solve()
+        status = self._solve_guarded(be)
         info = be.info_dict()
         ok = status in (0, 1)
         if ok:

@@ -42,6 +42,7 @@ typedef struct {
     /* linearisation */
     double BA[NN][NX][NZ]; /* [B A], row-major */
     double b[NN][NX];
+    double Xlin[NN + 1][NX], Ulin[NN][NU]; /* linearisation point */
     /* Riccati */
     double Pm[NN + 1][NX][NX], pv[NN + 1][NX];
     double Luu[NN][NU][NU], Lxu[NN][NX][NU], lu[NN][NU];
@@ -79,8 +80,10 @@ void *rti_create(const int *idxbx, const double *C) {
     return h;
 }
 
-/* opt[0..3]: max PDAS iterations, Huu regularisation, input hysteresis (fraction of the
- *   range), soft-constraint hysteresis (constraint units)
+/* opt[0..5]: max PDAS iterations, Huu regularisation, input hysteresis (fraction of the
+ *   range), soft-constraint hysteresis (constraint units), proximal weights on the step in
+ *   x and in u (Levenberg-Marquardt: they damp the SQP step, not its fixed point),
+ *   iterations in which violated-soft-constraint penalties may still be released
  * info[0..9] (out): status (0 converged, 1 iteration cap, 2 factorisation failure,
  *   3 non-finite), iterations, cost, lin time s, qp time s, max defect, max soft violation,
  *   active-set changes in the last iteration, active inputs, lin failures. */
@@ -116,9 +119,11 @@ static double cval(const rti_t *h, int j, const double *x) {
  * (leading dimension ld, offset off: M[off + i][off + j]) and the vector p. */
 static void stage_state_cost(const rti_t *h, int k, double *M, int ld, int off, double *p) {
     const double *Q = h->Qw + (size_t)k * NX, *xr = h->Xref + (size_t)k * NX;
+    const double sx = h->opt[4], *xl = h->Xlin[k];
     for (int i = 0; i < NX; i++) {
-        M[(size_t)(off + i) * ld + off + i] += Q[i];
-        p[i] -= Q[i] * xr[i];
+        /* tracking + proximal (Levenberg-Marquardt) term sx/2 |x - x_lin|^2 */
+        M[(size_t)(off + i) * ld + off + i] += Q[i] + sx;
+        p[i] -= Q[i] * xr[i] + sx * xl[i];
     }
     if (k == 0) return;
     const double *act = h->act_c + (size_t)(k - 1) * NCM;
@@ -208,16 +213,17 @@ static int riccati(rti_t *h) {
             }
         }
         /* stage cost on u (R diagonal) and x; diag of the full-input Hessian for PDAS */
+        const double su = h->opt[5];
         for (int c = 0; c < m; c++) {
             int i = h->free_idx[k][c];
-            h->H[c][c] += R[i];
+            h->H[c][c] += R[i] + su;
             h->diagH[k][i] = h->H[c][c];
             h->H[c][c] += reg;
-            h->g[c] -= R[i] * ur[i];
+            h->g[c] -= R[i] * ur[i] + su * h->Ulin[k][i];
         }
         for (int i = 0; i < NU; i++) {
             if (act[i] == 0.0) continue; /* fixed input: R_ii + B_i' P B_i */
-            double v = R[i];
+            double v = R[i] + h->opt[5];
             for (int l = 0; l < NX; l++) {
                 double bl = h->BA[k][l][i];
                 if (bl == 0.0) continue;
@@ -316,7 +322,7 @@ static void forward(rti_t *h) {
 }
 
 /* New active sets from the primal iterate and the bound multipliers; returns #changes. */
-static int update_sets(rti_t *h, int *n_active) {
+static int update_sets(rti_t *h, int *n_active, int release) {
     int changes = 0, na = 0;
     const double tol_u = h->opt[2], tol_c = h->opt[3];
     for (int k = 0; k < NN; k++) {
@@ -333,7 +339,7 @@ static int update_sets(rti_t *h, int *n_active) {
         for (int i = 0; i < NU; i++) {
             double u = h->Un[k][i], mu = 0.0;
             if (act[i] != 0.0) {
-                double gr = R[i] * (u - ur[i]);
+                double gr = R[i] * (u - ur[i]) + h->opt[5] * (u - h->Ulin[k][i]);
                 for (int r = 0; r < NX; r++) gr += h->BA[k][r][i] * lam[r];
                 mu = -gr;
             }
@@ -352,11 +358,14 @@ static int update_sets(rti_t *h, int *n_active) {
         double *act = h->act_c + (size_t)(k - 1) * NCM;
         const double *lc = h->lc + (size_t)(k - 1) * NCM, *uc = h->uc + (size_t)(k - 1) * NCM;
         for (int j = 0; j < NC; j++) {
-            /* penalise once violated by tol_c, release once inside by tol_c */
+            /* penalise once violated by tol_c; release once inside by tol_c, but only in the
+             * first `release_iters` iterations (later the set only grows: the iteration
+             * terminates, at worst with a penalty that pulls an inside point to its bound) */
             double v = cval(h, j, h->Xn[k]);
             double na_ = 0.0;
             if (v > uc[j] + (act[j] > 0 ? -tol_c : tol_c)) na_ = 1.0;
             else if (v < lc[j] - (act[j] < 0 ? -tol_c : tol_c)) na_ = -1.0;
+            if (na_ == 0.0 && act[j] != 0.0 && !release) na_ = act[j];
             if (na_ != act[j]) changes++;
             act[j] = na_;
         }
@@ -390,13 +399,15 @@ int rti_solve(rti_t *h) {
             if (d > max_defect) max_defect = d;
         }
     }
+    memcpy(h->Xlin, h->X, sizeof(h->Xlin));
+    memcpy(h->Ulin, h->U, sizeof(h->Ulin));
     double t1 = now_s();
     int max_iter = (int)h->opt[0], status = 1, it = 0, changes = 0, n_active = 0;
     if (max_iter < 1) max_iter = 1;
     for (it = 1; it <= max_iter; it++) {
         if (riccati(h)) { status = 2; break; }
         forward(h);
-        changes = update_sets(h, &n_active);
+        changes = update_sets(h, &n_active, it <= (int)h->opt[6]);
         if (changes == 0) { status = 0; break; }
     }
     if (it > max_iter) it = max_iter;
