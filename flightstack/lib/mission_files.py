@@ -311,6 +311,9 @@ def load_mission_file(path: str) -> MissionPlan:
     raise MissionFileError(f"{path}: neither a QGC .plan (JSON) nor a QGC WPL .waypoints file")
 
 
+read_mission_file = load_mission_file  # the scenario runner's name for it
+
+
 def save_plan(path: str, plan: MissionPlan) -> None:
     _write(path, dumps_plan(plan))
 

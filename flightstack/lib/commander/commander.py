@@ -211,7 +211,9 @@ class Commander:
         r = self._readiness(now_us, inp)
         nav = inp.navigator
         st = inp.state
-        thrust = float(np.sum(inp.motors.T)) if inp.motors is not None else float("nan")
+        # Stopped rotors (NaN) push nothing; a NaN sum would read as "low thrust" in the air.
+        thrust = float(np.nansum(inp.motors.T)) if inp.motors is not None and np.any(np.isfinite(inp.motors.T)) \
+            else float("nan")
         descent = bool(nav and nav.setpoint_type == SetpointType.LAND)
         ld = self._land.step(now_us, LandDetectorInput(
             self.armed, st.v_N if st is not None and r.position_valid else None,

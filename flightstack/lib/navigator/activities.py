@@ -16,6 +16,10 @@ from flightstack.lib.trajectory.profile import TrajectoryLimits
 from flightstack.topics import HomePosition, ManualControl, OffboardSetpoint, SetpointType
 
 BRAKE_MIN_SPEED = 0.3
+# The corner arc asks for its lateral acceleration at once (a curvature step); the NMPC needs
+# attitude headroom to roll into it: in SITL 31.9 m/s^2 (all of it) lost the vehicle in a 90 deg
+# turn at 11 m/s, 24 m/s^2 flew 90 and 120 deg turns cleanly.
+AGILE_LATERAL_SHARE = 0.75
 STICK_DEADZONE = 0.1
 
 
@@ -41,6 +45,7 @@ class NavigatorParams:
     horizon_s: float = 2.0
     dt_s: float = 0.05
     collocation: bool = False
+    collocation_s: float = 1.0
     lag_max: float = 3.0
 
     @classmethod
@@ -50,10 +55,10 @@ class NavigatorParams:
         acc_lat = g("M4_ACC_LAT_MAX")
         if acc_lat <= 0:
             acc_lat = g("MPC_ACC_HOR")
-            if config == 1 and model is not None:  # agile: what the full thrust allows sideways
+            if config == 1 and model is not None:  # agile: a share of what full thrust allows sideways
                 from flightstack.model.m4 import AGILE, N_ROTORS
                 tw = N_ROTORS * AGILE.thrust_max_N / model.weight_N
-                acc_lat = model.g * math.sqrt(max(tw * tw - 1.0, 0.0))
+                acc_lat = AGILE_LATERAL_SHARE * model.g * math.sqrt(max(tw * tw - 1.0, 0.0))
         colloc = int(store.get("M4_TRAJ_COLLOC"))
         lim = TrajectoryLimits(cruise=g("MPC_XY_CRUISE"), acc_hor=g("MPC_ACC_HOR"), jerk=g("MPC_JERK_AUTO"),
                                v_up=g("MPC_Z_V_AUTO_UP"), v_down=g("MPC_Z_V_AUTO_DN"),
@@ -67,7 +72,8 @@ class NavigatorParams:
                    yawrate_max=math.radians(g("MPC_YAWRAUTO_MAX")), vel_manual=g("MPC_VEL_MANUAL"),
                    acc_hor_max=g("MPC_ACC_HOR_MAX"), man_y_max=math.radians(g("MPC_MAN_Y_MAX")),
                    horizon_s=g("M4_TRAJ_HORIZON"), dt_s=g("M4_TRAJ_DT"),
-                   collocation=colloc == 1 or (colloc == 2 and config == 1), lag_max=g("M4_TRAJ_LAG_MAX"))
+                   collocation=colloc == 1 or (colloc == 2 and config == 1), collocation_s=g("M4_TRAJ_COLL_T"),
+                   lag_max=g("M4_TRAJ_LAG_MAX"))
 
 
 @dataclass

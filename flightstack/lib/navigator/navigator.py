@@ -235,7 +235,7 @@ class Navigator:
         t_rel = np.arange(k) * p.dt_s
         P, V, A = src.sample(t_rel)
         if p.collocation and not idle:
-            P, V, A = collocate(t_rel, P, V, A, ctx.p, ctx.v)
+            P, V, A = collocate(t_rel, P, V, A, ctx.p, ctx.v, blend_s=min(p.collocation_s, t_rel[-1]))
         yaw = self._yaw_samples(ctx, act, P, V, t_rel, idle)
         t_us = ctx.now_us + np.round(t_rel * 1e6).astype(np.int64)
         return ReferenceTrajectory(ctx.now_us, t_us, P, V, yaw, A)

@@ -32,9 +32,10 @@ PARAMS = [
     Param("MPC_VEL_MANUAL", FLOAT, 10.0, 1.0, 30.0, "m/s", "POSCTL: horizontal speed at full stick"),
     Param("MPC_ACC_HOR_MAX", FLOAT, 5.0, 1.0, 40.0, "m/s^2", "POSCTL: horizontal acceleration"),
     Param("MPC_MAN_Y_MAX", FLOAT, 150.0, 10.0, 400.0, "deg/s", "POSCTL: yaw rate at full stick"),
-    Param("M4_ACC_LAT_MAX", FLOAT, 0.0, 0.0, 60.0, "m/s^2", "Lateral acceleration through corners (0: MPC_ACC_HOR; agile config: g*sqrt((T/W)^2-1))"),
+    Param("M4_ACC_LAT_MAX", FLOAT, 0.0, 0.0, 60.0, "m/s^2", "Lateral acceleration through corners (0: MPC_ACC_HOR; agile config: 0.75 g sqrt((T/W)^2-1) = 24)"),
     Param("M4_TRAJ_HORIZON", FLOAT, 2.0, 1.5, 10.0, "s", "Length of the published reference trajectory"),
     Param("M4_TRAJ_DT", FLOAT, 0.05, 0.01, 0.05, "s", "Sample spacing of the published reference trajectory"),
     Param("M4_TRAJ_COLLOC", INT32, 2, 0, 2, "", "Collocated intermediate references from the current state: 0 off, 1 on, 2 in agile config"),
+    Param("M4_TRAJ_COLL_T", FLOAT, 1.0, 0.1, 10.0, "s", "Collocation: the start error is blended out over this time (keep <= the NMPC horizon)"),
     Param("M4_TRAJ_LAG_MAX", FLOAT, 3.0, 0.5, 50.0, "m", "Reference slows down when the vehicle lags it by more than this"),
 ]
