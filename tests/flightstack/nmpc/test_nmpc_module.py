@@ -1,0 +1,107 @@
+"""NmpcModule on a real Bus, Scheduler and ParamStore: topics in, NmpcPlan + JointCommand out."""
+import numpy as np
+import pytest
+
+from flightstack.bus import Bus
+from flightstack.lib.rotation import euler_to_quat
+from flightstack.model.m4 import NOMINAL
+from flightstack.modules.nmpc.module import NmpcModule, config_from_params
+from flightstack.params import ParamError, ParamStore
+from flightstack.scheduler import Scheduler
+from flightstack.topics import (ArmingState, FailureDetectorStatus, JointCommand, NmpcPlan, ReferenceTrajectory,
+                                VehicleState, VehicleStatus)
+
+
+def vstate(t_us, roll=0.0, p=(0.0, 0.0, -5.0)):
+    return VehicleState(t_us, t_us, np.array(p, float), np.zeros(3), euler_to_quat(roll, 0.0, 0.0), np.zeros(3))
+
+
+@pytest.fixture(scope="module")
+def setup():
+    params = ParamStore.default()
+    bus = Bus()
+    mod = NmpcModule(bus, params, NOMINAL)
+    return bus, params, mod
+
+
+def test_armed_hover_plan_and_joint_command(setup):
+    bus, params, mod = setup
+    plans, joints = bus.subscribe(NmpcPlan), bus.subscribe(JointCommand)
+    bus.publish(VehicleStatus(0, arming_state=ArmingState.ARMED))
+    bus.publish(ReferenceTrajectory(0, np.array([0]), np.array([[0.0, 0.0, -5.0]]), np.zeros((1, 3)), np.zeros(1)))
+    sched = Scheduler()
+    sched.add(mod)
+    for t in range(0, 100_001, 1000):
+        bus.publish(vstate(t, roll=0.1 if t == 0 else 0.0))
+        sched.run_until(t)
+    out = list(plans.drain())
+    assert len(out) == 11  # 100 Hz over 0.1 s
+    last = out[-1]
+    assert last.status in (0, 1) and last.T.shape == (4,)
+    assert last.T.sum() == pytest.approx(NOMINAL.weight_N, rel=0.05)  # hovering
+    assert last.t_us.shape == (21,) and last.w_B.shape == (21, 3) and last.T_plan.shape == (20, 4)
+    j = list(joints.drain())
+    assert len(j) == 11 and np.array_equal(j[-1].phi_acc, last.phi_acc)
+
+
+def test_disarmed_is_zero(setup):
+    bus, params, mod = setup
+    bus.publish(VehicleStatus(200_000, arming_state=ArmingState.DISARMED))
+    bus.publish(vstate(200_000))
+    mod.update(200_000)
+    p = bus.latest(NmpcPlan)
+    assert np.all(p.T == 0) and np.all(p.phi_acc == 0) and np.all(p.psi_acc == 0)
+    assert np.all(bus.latest(JointCommand).phi_acc == 0)
+
+
+def test_failure_detector_effectiveness_reaches_the_plan(setup):
+    bus, params, mod = setup
+    bus.publish(VehicleStatus(300_000, arming_state=ArmingState.ARMED))
+    bus.publish(FailureDetectorStatus(300_000, effectiveness=np.array([1.0, 1.0, 0.5, 0.0])))
+    for t in (300_000, 310_000):
+        bus.publish(vstate(t))
+        mod.update(t)
+    p = bus.latest(NmpcPlan)
+    assert p.eta[3] == 0.0 and p.T[3] == 0.0 and p.eta[2] == 0.5
+    delivered = p.eta * p.T  # what the plan expects the rotors to produce
+    assert delivered[2] <= 0.5 * NOMINAL.limits.thrust_max_N + 1e-9 and delivered[3] == 0.0
+    # with M4_NMPC_FAULT = 0 (the thesis: no fault information) the estimate is ignored
+    params.set("M4_NMPC_FAULT", 0, persist=False)
+    bus.publish(vstate(320_000))
+    mod.update(320_000)
+    p = bus.latest(NmpcPlan)
+    assert np.all(p.eta == 1.0) and mod.controller.cfg.fault_info == "none"
+    params.set("M4_NMPC_FAULT", 1, persist=False)
+
+
+def test_params_shape_the_controller(setup):
+    bus, params, mod = setup
+    params.set("M4_NMPC_W_ATT", 2.0, persist=False)
+    params.set("M4_ARTICULATION", 0, persist=False)
+    mod.update_params()
+    cfg = mod.controller.cfg
+    assert cfg.articulation == "sagittal" and cfg.weights.yaw == 0.0  # yaw free
+    assert cfg.weights.roll_pitch == pytest.approx(2.0 * config_from_params(ParamStore.default()).weights.roll_pitch)
+    bus.publish(vstate(400_000))
+    mod.update(400_000)
+    p = bus.latest(NmpcPlan)
+    assert np.all(p.psi_acc == 0.0) and p.status in (0, 1)
+    with pytest.raises(ParamError):
+        params.set("M4_NMPC_N", 0)
+    params.set("M4_ARTICULATION", 1, persist=False)
+    params.set("M4_NMPC_W_ATT", 1.0, persist=False)
+
+
+def test_no_state_or_bad_state_flags_and_holds(setup):
+    bus, params, mod = setup
+    mod.update_params()
+    bus.publish(VehicleStatus(500_000, arming_state=ArmingState.ARMED))
+    bus.publish(vstate(500_000))
+    mod.update(500_000)
+    good = bus.latest(NmpcPlan)
+    bad = vstate(510_000)
+    bad.q_NB[0] = np.nan
+    bus.publish(bad)
+    mod.update(510_000)
+    p = bus.latest(NmpcPlan)
+    assert p.status == 3 and np.allclose(p.T, good.T_plan[0])
