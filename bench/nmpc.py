@@ -152,6 +152,15 @@ def run(duration_s: float = 1.2, t_fault_s: float = 0.2) -> dict:
     f3 = closed_loop(osqp_rti, t_fault_s=t_fault_s, duration_s=duration_s)
     out["rti_osqp_n20"] = {**_stats(f3.solve_ms), "backend": osqp_rti.solver.backend, "rate_hz": 100,
                            "errors": errors(f3, t_fault_s)}
+    # what the NMPC is told about the fault: nothing (the thesis), the effectiveness
+    # (default), or a disturbance wrench it estimates itself; 2 s after the loss
+    fault = {}
+    for info in ("none", "effectiveness", "disturbance"):
+        c = NmpcController(md, nmpc_config.fault_tolerant("full", fault_info=info))
+        f4 = closed_loop(c, t_fault_s=t_fault_s, duration_s=t_fault_s + 2.0,
+                         tell_effectiveness=info == "effectiveness")
+        fault[info] = errors(f4, t_fault_s)
+    out["fault_information"] = fault
     med = out["rti_n20"]["median_ms"]
     out["speedup_vs_thesis"] = out["thesis_ipopt_n5"]["median_ms"] / med
     out["speedup_vs_ipopt_n20"] = out["ipopt_n20"]["median_ms"] / med

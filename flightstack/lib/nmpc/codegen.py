@@ -24,7 +24,8 @@ BASE_CFLAGS = ("-fPIC", "-std=gnu99")
 # Generated derivative code is huge and flat: -O1 compiles 5x faster than -O2, runs as fast.
 GENERATED_CFLAGS = ("-O1",)
 # Hand-written dense kernels vectorise with -O3 -march=native.
-KERNEL_CFLAGS = ("-O3", "-march=native")
+KERNEL_CFLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math", "-fassociative-math",
+                 "-fno-signed-zeros")
 
 
 def cache_dir() -> Path:

@@ -14,7 +14,7 @@ from flightstack.lib.nmpc.ocp import Ocp
 
 
 class DisturbanceObserver:
-    def __init__(self, ocp: Ocp, gain: float = 0.3, cc: str | None = None):
+    def __init__(self, ocp: Ocp, gain: float = 0.2, cc: str | None = None):
         self.ocp = ocp
         self.gain = float(gain)
         rom = ocp.rom
