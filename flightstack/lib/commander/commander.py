@@ -37,6 +37,7 @@ A = FailsafeAction
 OFFBOARD_PROOF_GAP_US = 500_000  # > 2 Hz
 OFFBOARD_PROOF_SPAN_US = 1_000_000  # streaming for 1 s before the switch
 DUPLICATE_WINDOW_US = 5_000_000
+STATE_TIMEOUT_US = 1_000_000  # VehicleState / EstimatorStatus older than this are invalid
 MAVLINK_LAYER_COMMANDS = (mav.REQUEST_MESSAGE, mav.SET_MESSAGE_INTERVAL)
 SENSOR_UNITS = {mav.FAILURE_UNIT_SENSOR_GYRO: "gyro", mav.FAILURE_UNIT_SENSOR_ACCEL: "accel",
                 mav.FAILURE_UNIT_SENSOR_MAG: "mag", mav.FAILURE_UNIT_SENSOR_BARO: "baro",
@@ -164,6 +165,11 @@ class Commander:
     # ---- readiness ----------------------------------------------------------------------
     def _readiness(self, now_us: int, inp: CommanderInputs) -> VehicleReadiness:
         st, est = inp.state, inp.estimator
+        # A silent estimator is a failed one: stale outputs count as invalid.
+        if st is not None and now_us - st.timestamp_us > STATE_TIMEOUT_US:
+            st = None
+        if est is not None and now_us - est.timestamp_us > STATE_TIMEOUT_US:
+            est = EstimatorStatus(est.timestamp_us)
         if est is not None:
             converged, att = est.converged, est.attitude_valid
             pos = est.position_valid and est.height_valid
@@ -287,7 +293,8 @@ class Commander:
 
     def _flags(self, now_us: int, r: VehicleReadiness, inp: CommanderInputs, landed: bool) -> FailsafeFlags:
         p = self.p
-        rem = inp.battery.remaining if inp.battery is not None else None
+        bat = inp.battery
+        rem = bat.remaining if bat is not None and now_us - bat.timestamp_us <= 5 * STATE_TIMEOUT_US else None
         if not self.armed:
             self._battery_level = 0
         elif rem is not None and math.isfinite(rem):

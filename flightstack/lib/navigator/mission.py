@@ -22,7 +22,7 @@ from dataclasses import replace
 import numpy as np
 
 from flightstack.lib.commander import mav_defs as mav
-from flightstack.lib.navigator.activities import Activity, Land, NavContext, Rtl, Takeoff
+from flightstack.lib.navigator.activities import Activity, Land, NavContext, Rtl, Takeoff, hold_or_brake
 from flightstack.lib.navigator.items import item_position_ned, item_yaw_rad
 from flightstack.lib.navigator.refs import HoldRef, PlanRef, RefSource
 from flightstack.lib.trajectory.path import Path
@@ -102,7 +102,7 @@ class MissionActivity(Activity):
         self._complete_hold: RefSource | None = None
         self._paused_seq = -1
         if not runner.valid:
-            self.src = HoldRef(ctx.p)
+            self.src = hold_or_brake(ctx) if not ctx.landed else HoldRef(ctx.p)
             self._complete_hold = self.src
             return
         if runner.finished:
@@ -144,6 +144,7 @@ class MissionActivity(Activity):
         r = self.runner
         if self._complete_hold is not None:
             self.kind = SetpointType.LOITER
+            self._complete_hold.advance(ctx.now_us, ctx.p, ctx.v)
             return self._complete_hold
         if self._pre_takeoff is not None:
             self.kind = SetpointType.TAKEOFF

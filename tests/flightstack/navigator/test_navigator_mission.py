@@ -6,7 +6,8 @@ import pytest
 
 from nav_harness import ORIGIN, Sim, do_item, item_at, ned, square_mission, wp_ned
 from flightstack.lib.commander import mav_defs as mav
-from flightstack.topics import (MissionResult, NavigatorStatus, NavState, ReferenceTrajectory, SetpointType,
+from flightstack.topics import (HomePosition, MissionItem, MissionResult, NavigatorStatus, NavState,
+                                ReferenceTrajectory, SetpointType,
                                 VehicleStatus)
 
 
@@ -190,3 +191,48 @@ def test_disarmed_and_landed_reference_is_idle_below_the_vehicle():
     ref = sim.bus.latest(ReferenceTrajectory)
     assert np.all(ref.p_N[:, 2] > sim.vehicle.p[2]) and np.allclose(ref.v_N, 0)
     assert sim.bus.latest(NavigatorStatus).setpoint_type == SetpointType.IDLE
+
+
+def test_loiter_time_delay_and_set_home_items():
+    sim = Sim()
+    lat, lon, _ = ORIGIN.to_geo(4.0, 4.0, 0.0)
+    items = (item_at(0, 0, 0, 5, mav.NAV_TAKEOFF), item_at(1, 6, 0, 5, mav.NAV_LOITER_TIME, param1=2.0),
+             do_item(2, mav.NAV_DELAY, param1=1.5),
+             MissionItem(3, mav.FRAME_GLOBAL_INT, mav.DO_SET_HOME, param1=0.0, x=int(lat * 1e7), y=int(lon * 1e7),
+                         z=ORIGIN.ref_alt_m),
+             item_at(4, 0, 0, 5))
+    fly(sim, items, 60, until=lambda s: 4 in s.reached)
+    t = dict(zip(sim.reached, sim.reached_at))
+    assert sim.reached == [0, 1, 2, 3, 4]
+    assert (t[2] - t[1]) * 1e-6 == pytest.approx(1.5, abs=0.1)  # NAV_DELAY
+    home = sim.bus.latest(HomePosition)
+    assert np.allclose(home.p_N, [4.0, 4.0, 0.0], atol=0.02)  # DO_SET_HOME item -> commander
+    i1 = next(k for k, p in enumerate(sim.track) if np.linalg.norm(p - wp_ned(items[1])) <= 2.0)
+    assert (t[1] - (i1 + 1) * 10_000) * 1e-6 >= 2.0 - 0.05  # NAV_LOITER_TIME held 2 s
+
+
+def test_loiter_unlimited_is_never_reached():
+    sim = Sim()
+    items = (item_at(0, 0, 0, 5, mav.NAV_TAKEOFF), item_at(1, 5, 0, 5, mav.NAV_LOITER_UNLIM), item_at(2, 0, 0, 5))
+    fly(sim, items, 25, until=lambda s: False)
+    assert sim.reached == [0]
+    assert sim.states[-1] == mav.MISSION_STATE_ACTIVE
+    assert np.allclose(sim.vehicle.p, wp_ned(items[1]), atol=0.05)
+
+
+def test_mission_land_item_lands_at_its_position_and_disarms():
+    sim = Sim()
+    items = (item_at(0, 0, 0, 5, mav.NAV_TAKEOFF), item_at(1, 8, 3, 0, mav.NAV_LAND))
+    assert fly(sim, items, 60)
+    assert np.allclose(sim.vehicle.p, [8.0, 3.0, 0.0], atol=0.1)
+    assert sim.reached == [0, 1]
+
+
+def test_clearing_the_mission_in_flight_brakes_and_holds():
+    sim = Sim()
+    fly(sim, (item_at(0, 0, 0, 5, mav.NAV_TAKEOFF), item_at(1, 40, 0, 5)), 30,
+        until=lambda s: s.vehicle.speed > 4.5)
+    sim.upload(())
+    sim.run(6)
+    assert sim.vehicle.speed < 0.05 and 5.0 < sim.vehicle.p[0] < 35.0
+    assert sim.bus.latest(MissionResult).mission_state == mav.MISSION_STATE_NO_MISSION
