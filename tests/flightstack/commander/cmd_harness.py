@@ -1,7 +1,6 @@
 """Drive the pure Commander through scripted timelines (PX4 failsafe_test style)."""
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 
 import numpy as np
@@ -10,7 +9,7 @@ from flightstack.lib.commander import mav_defs as mav
 from flightstack.lib.commander.commander import Commander, CommanderInputs, CommanderParams
 from flightstack.params import ParamStore
 from flightstack.topics import (ActuatorMotors, BatteryStatus, EstimatorStatus, FailureDetectorStatus,
-                                GcsHeartbeat, MissionResult, NavigatorStatus, NavState, SetpointType,
+                                GcsHeartbeat, MissionResult, NavigatorStatus, NavState,
                                 VehicleCommand, VehicleState)
 
 WEIGHT = 58.86

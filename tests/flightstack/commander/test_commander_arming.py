@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from dataclasses import replace
 
-from cmd_harness import WEIGHT, Timeline
+from cmd_harness import Timeline
 from flightstack.lib.commander import mav_defs as mav
 from flightstack.topics import ArmingState, NavState
 

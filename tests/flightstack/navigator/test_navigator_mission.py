@@ -7,8 +7,7 @@ import pytest
 from nav_harness import ORIGIN, Sim, do_item, item_at, ned, square_mission, wp_ned
 from flightstack.lib.commander import mav_defs as mav
 from flightstack.topics import (HomePosition, MissionItem, MissionResult, NavigatorStatus, NavState,
-                                ReferenceTrajectory, SetpointType,
-                                VehicleStatus)
+                                ReferenceTrajectory, SetpointType)
 
 
 def fly(sim, items, seconds=120.0, until=None):
