@@ -25,12 +25,12 @@ class Weights:
 
     pos_xy: float = 20.0
     pos_z: float = 200.0
-    roll_pitch: float = 200.0
+    roll_pitch: float = 400.0
     yaw: float = 30.0
     joint_angle: float = 2.0
     vel_xy: float = 8.0
     vel_z: float = 30.0
-    rate_roll_pitch: float = 4.0
+    rate_roll_pitch: float = 10.0
     rate_yaw: float = 8.0
     joint_rate: float = 0.05
     thrust: float = 0.02  # on T - T_hover, per N^2
