@@ -188,6 +188,14 @@ class MavlinkEndpoint:
     def _stream_error(self, name, exc) -> None:
         self.counters["stream_errors"] += 1
 
+    def inject(self, msg, now_us: int, link: str = "gcs", addr=("127.0.0.1", 14550)) -> None:
+        """Handle `msg` as if it had just arrived on `link` (tlog replay). Never raises."""
+        try:
+            self.now_us = int(now_us)
+            self._inbound(self.links[link], msg, addr, int(now_us))
+        except Exception:
+            self.counters["handler_errors"] += 1
+
     # ---- inbound ------------------------------------------------------------------------
     def _inbound(self, ln: _Link, m, addr, now_us: int) -> None:
         mtype = m.get_type()

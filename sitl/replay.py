@@ -103,6 +103,11 @@ def replay_cli(log: str, out_root: str = "runs", json_out: bool = False) -> int:
     clean = {k: v for k, v in report.items() if not k.startswith("_")}
     if json_out:
         print(json.dumps(clean))
+    elif log.endswith(".tlog"):
+        print(f"replay of {log}: {clean['inputs_replayed']} ground-station messages re-sent; mission "
+              f"{'completed' if clean['mission_complete'] else 'did NOT complete'}, items reached "
+              f"{clean['reached']} (original: {clean['original_reached']})")
+        print(f"  replay folder: {clean['replay']}")
     else:
         md = clean.get("max_diff", {})
         print(f"replay of {clean.get('original')}: {clean.get('inputs_replayed', 0)} inputs re-injected; "

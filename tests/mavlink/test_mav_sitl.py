@@ -191,6 +191,16 @@ def test_mavproxy_flies_a_waypoint_file(sitl, tmp_path):
         except subprocess.TimeoutExpired:
             mp.kill()
     assert proc.poll() is None  # the SITL is still serving
+    # The tlog MAVProxy recorded re-flies the same mission (m4 replay takes the GCS's
+    # messages from it).
+    tlogs = sorted(tmp_path.rglob("*.tlog"))
+    assert tlogs, "MAVProxy wrote no tlog"
+    rep = subprocess.run([os.path.join(BIN, "m4"), "replay", str(tlogs[0]), "--json",
+                          "--out", str(tmp_path / "runs")], capture_output=True, text=True, timeout=300)
+    import json
+    report = json.loads(rep.stdout.strip().splitlines()[-1])
+    assert report["mission_complete"] and {0, 1} <= set(report["reached"]), rep.stderr[-2000:]
+    assert rep.returncode == 0
 
 
 def test_tlog_records_both_directions(sitl):
