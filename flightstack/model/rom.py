@@ -275,11 +275,17 @@ class Rom:
 
 
 def _source_tag() -> str:
-    try:
-        with open(__file__, "rb") as f:
-            return hashlib.sha256(f.read()).hexdigest()[:16]
-    except OSError:
-        return "nosource"
+    """This file and m4.py (rotor_geometry) shape the generated code: hash both."""
+    from flightstack.model import m4
+
+    h = hashlib.sha256()
+    for path in (__file__, m4.__file__):
+        try:
+            with open(path, "rb") as f:
+                h.update(f.read())
+        except OSError:
+            h.update(path.encode())
+    return h.hexdigest()[:16]
 
 
 _SOURCE_TAG = _source_tag()

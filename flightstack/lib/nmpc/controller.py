@@ -1,4 +1,5 @@
-"""The NMPC as a pure step(now_us, inputs) -> NmpcPlan core (no clock, no bus).
+"""The NMPC as a step(now_us, inputs) -> NmpcPlan core (no bus; the wall clock is read only
+to measure the solve time).
 
 Per tick: pack the state, sample the reference on the horizon, bound the thrust by the
 fault information, solve (RTI, or IPOPT for the baselines), publish the first inputs and the
@@ -9,7 +10,6 @@ the warm start is dropped.
 """
 from __future__ import annotations
 
-import logging
 import time
 from dataclasses import replace
 
@@ -22,8 +22,6 @@ from flightstack.lib.nmpc.rti import FAILED, RtiSolver, SolveResult
 from flightstack.lib.rotation import quat_to_euler
 from flightstack.model.m4 import M4Model
 from flightstack.topics import NmpcPlan, ReferenceTrajectory, VehicleState
-
-log = logging.getLogger(__name__)
 
 STATUS_OK, STATUS_MAX_ITER, STATUS_HELD, STATUS_BAD_INPUT = 0, 1, 2, 3
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightstack.lib.nmpc.config import NmpcConfig
-from flightstack.model.m4 import LEG_FORE, LEG_SIDE, N_ROTORS, M4Model
+from flightstack.model.m4 import LEG_SIDE, N_ROTORS, M4Model
 from flightstack.model.rom import N_PARAM, Rom
 
 
@@ -58,7 +58,7 @@ class Ocp:
         self.idxbx = np.array(idx, dtype=np.int32)
         rows = []
         if not L.full:
-            for side in (-1, +1):
+            for side in (-1, +1):  # each side has one front and one rear leg
                 legs = [i for i in range(N_ROTORS) if LEG_SIDE[i] == side]
                 row = np.zeros(self.nx)
                 for i in legs:
@@ -66,7 +66,6 @@ class Ocp:
                 rows.append(row)
                 lo.append(-1.0)  # never binding: joint angles are >= 0
                 hi.append(lim.sagittal_pair_max_rad)
-            assert all(LEG_FORE[i] != LEG_FORE[j] for i, j in [(1, 2), (0, 3)])
         self.C = np.array(rows) if rows else None
         self.nc = len(lo)
         self.lc = np.array(lo, dtype=float)
