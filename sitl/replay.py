@@ -44,7 +44,8 @@ class JournalInjector:
 
 
 def _run_folder(path: str) -> str:
-    folder = path if os.path.isdir(path) else os.path.dirname(os.path.abspath(path))
+    path = os.path.realpath(path)  # runs/latest moves once the replay folder exists
+    folder = path if os.path.isdir(path) else os.path.dirname(path)
     if not os.path.exists(os.path.join(folder, "sim.json")):
         raise ReplayError(f"{path}: not a run folder (no sim.json beside it); "
                           "give a run folder, its flight.ulg, or a .tlog")

@@ -28,11 +28,18 @@ def test_stage2_hover_rides_through_complete_loss_of_rotor_4(tmp_path):
         assert (tmp_path / f).exists(), f
 
 
-def test_stage2_waypoints_reaches_every_waypoint_and_lands_on_the_goal():
-    m = _fly("stage2-waypoints")
+def test_stage2_waypoints_reaches_every_waypoint_lands_and_replays_bit_for_bit(tmp_path):
+    run = tmp_path / "run"
+    m = _fly("stage2-waypoints", run)
     assert m["passed"], m["failures"]
     assert max(m["waypoint_errors_m"]) <= 0.5
     assert m["landed"] and m["final_pos_err_m"] <= 0.5
+    # m4 replay: the journalled inputs re-injected at the same simulated time fly the same
+    # flight to the last bit.
+    from sitl.replay import replay_folder
+    rep = replay_folder(str(run), str(tmp_path / "replay"))
+    assert rep["inputs_replayed"] >= 4  # mission, mode, arm, three faults
+    assert rep["bit_identical"], rep["max_diff"]
 
 
 @pytest.mark.parametrize("name", ["stage1-forward", "stage1-waypoints"])
