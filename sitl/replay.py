@@ -57,6 +57,8 @@ def replay_folder(folder: str, out_dir: str | None) -> dict:
     from sitl.scenarios.runner import write_trace
     from sitl.sim import SimOptions, Simulation
 
+    if out_dir:
+        os.makedirs(out_dir, exist_ok=True)
     with open(os.path.join(folder, "sim.json")) as f:
         meta = json.load(f)
     o = dict(meta["options"])
