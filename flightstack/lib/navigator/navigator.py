@@ -61,6 +61,7 @@ class Navigator:
         self.activity: Activity | None = None
         self._mode: NavState | None = None
         self._armed = False
+        self._failsafe = False
         self._takeoff_cmd: NavigatorCommand | None = None
         self._land_cmd: NavigatorCommand | None = None
         self._yaw_ref: float | None = None
@@ -133,6 +134,7 @@ class Navigator:
         status = inp.status
         mode = NavState(status.nav_state) if status is not None else NavState.AUTO_LOITER
         armed = status is not None and status.arming_state == ArmingState.ARMED
+        failsafe = status is not None and status.failsafe
         st = inp.state
         if st is None:
             self._commands_without_state(inp)
@@ -144,7 +146,11 @@ class Navigator:
         if self._armed and not armed and self.runner.was_active:
             self.runner.reset()  # PX4: a flown mission starts over after disarming
             self._last_result = None
-        if mode != self._mode or armed != self._armed or self.activity is None or mode_changed:
+        # A failsafe that lands in the mode we are already in (Hold while repositioning) still
+        # restarts it: the vehicle stops instead of flying on.
+        fs_started = failsafe and not self._failsafe
+        self._failsafe = failsafe
+        if mode != self._mode or armed != self._armed or self.activity is None or mode_changed or fs_started:
             if isinstance(self.activity, MissionActivity) and mode != NavState.AUTO_MISSION \
                     and self.runner.state == mav.MISSION_STATE_ACTIVE:
                 self.runner.state = mav.MISSION_STATE_PAUSED

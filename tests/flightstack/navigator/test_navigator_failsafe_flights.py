@@ -90,3 +90,16 @@ def test_offboard_position_setpoints_and_loss():
     assert np.allclose(sim.vehicle.p, target, atol=0.05)
     assert sim.run(2.0, until=lambda s: s.status.nav_state != NavState.OFFBOARD)
     assert sim.status.nav_state == NavState.AUTO_LOITER and sim.status.failsafe  # COM_OBL_RC_ACT 0: Hold
+
+
+def test_geofence_hold_stops_a_reposition_in_hold():
+    sim = Sim({"GF_MAX_HOR_DIST": 15.0})
+    sim.arm()
+    sim.command(mav.NAV_TAKEOFF)
+    sim.run(10, until=lambda s: s.status.nav_state == NavState.AUTO_LOITER)
+    from nav_harness import ORIGIN
+    lat, lon, _ = ORIGIN.to_geo(40.0, 0.0, 0.0)
+    assert sim.command(mav.DO_REPOSITION, param2=1.0, param5=lat, param6=lon) == mav.RESULT_ACCEPTED
+    assert sim.run(20, until=lambda s: s.status.failsafe)
+    sim.run(6)
+    assert sim.vehicle.p[0] < 15.0 + 7.5 and sim.vehicle.speed < 0.05  # stopped, not at 40 m
