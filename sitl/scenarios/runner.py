@@ -141,6 +141,8 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
     simulation exists (the stack bench attaches a MAVLink endpoint there)."""
     from sitl.sim import SimOptions, Simulation
 
+    if out_dir:
+        os.makedirs(out_dir, exist_ok=True)
     # As MAVSDK flies PX4: take-off altitude through MIS_TAKEOFF_ALT, NAV_TAKEOFF without p7.
     params = {"SYS_FAILURE_EN": 1, "MIS_TAKEOFF_ALT": scn.takeoff_alt_m, **scn.params}
     opts = SimOptions(articulation=scn.articulation, config=scn.config, seed=scn.seed,
