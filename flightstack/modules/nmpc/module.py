@@ -15,9 +15,10 @@ from flightstack.topics import (ArmingState, FailureDetectorStatus, JointCommand
 _FAULT_INFO = ("none", "effectiveness", "disturbance")
 
 
-def config_from_params(params: ParamStore) -> nmpc_config.NmpcConfig:
+def config_from_params(params: ParamStore, articulation: str | None = None) -> nmpc_config.NmpcConfig:
     g = params.get
-    articulation = "full" if int(g("M4_ARTICULATION")) == 1 else "sagittal"
+    if articulation is None:
+        articulation = "full" if int(g("M4_ARTICULATION")) == 1 else "sagittal"
     profile = "agile" if int(g("M4_CONFIG")) == 1 else "fault_tolerant"
     cfg = nmpc_config.make(profile, articulation, N=int(g("M4_NMPC_N")), dt_s=float(g("M4_NMPC_DT")),
                            fault_info=_FAULT_INFO[int(g("M4_NMPC_FAULT"))],
@@ -36,8 +37,10 @@ class NmpcModule:
     rate_hz = 100.0
 
     def __init__(self, bus: Bus, params: ParamStore, model: M4Model, **opts):
-        """opts: solver ('rti' | 'ipopt'), backend ('auto' | 'native' | 'osqp'), rate_hz."""
+        """opts: solver ('rti' | 'ipopt'), backend ('auto' | 'native' | 'osqp'), rate_hz,
+        articulation ('full' | 'sagittal', overrides M4_ARTICULATION)."""
         self.bus, self.params, self.model = bus, params, model
+        self.articulation = opts.get("articulation")
         self.solver = opts.get("solver", "rti")
         self.backend = opts.get("backend", "auto")
         if "rate_hz" in opts:
@@ -51,7 +54,7 @@ class NmpcModule:
         if self.params.generation == self._generation:
             return
         self._generation = self.params.generation
-        cfg = config_from_params(self.params)
+        cfg = config_from_params(self.params, self.articulation)
         if self.controller is not None and self.controller.cfg == cfg:
             return
         # A new configuration builds a new OCP (compiled code is cached on disk by its hash);
