@@ -120,14 +120,16 @@ def compute(rec: FlightRecorder, scn: Scenario, t0_s: float, faults: list[Resolv
             m["yaw_rate_recovery_s"] = None
         post = t >= complete.t_s
         m["alt_loss_after_complete_m"] = float(max(0.0, (pos[post, 2] - pos[np.argmin(np.abs(t - complete.t_s)), 2]).max()))
-    if faults and after.any():
-        # Against the navigator's reference altitude at the same time (it descends to land).
+    airborne_after = after & (X[:, CONTACT] < 0.5)
+    if faults and airborne_after.any():
+        # Against the navigator's reference altitude at the same time (it descends to land;
+        # once down, the landing reference presses below ground, so only airborne counts).
         tr, R = rec.ref.arrays()
         if R.size:
-            z_ref = np.interp(t_abs[after], tr, R[:, 2])
+            z_ref = np.interp(t_abs[airborne_after], tr, R[:, 2])
         else:
-            z_ref = np.full(int(after.sum()), path_N[0][2])
-        m["max_alt_err_after_fault_m"] = float(np.abs(pos[after, 2] - z_ref).max())
+            z_ref = np.full(int(airborne_after.sum()), path_N[0][2])
+        m["max_alt_err_after_fault_m"] = float(np.abs(pos[airborne_after, 2] - z_ref).max())
 
     # Waypoints: closest approach to each.
     if len(waypoints_N):
