@@ -327,19 +327,32 @@ def new_run_dir(root: str, name: str) -> str:
 
 
 # ---- command line -----------------------------------------------------------------------
+_COLUMNS = (  # header, width, metric key or function, format
+    ("scenario", 20, "scenario", "{}"),
+    ("result", 7, lambda m: "PASS" if m.get("passed") else "FAIL", "{}"),
+    ("tilt deg", 9, lambda m: m.get("max_tilt_after_fault_deg") if m.get("faults") else m.get("max_tilt_deg"), "{:.1f}"),
+    ("xtrack m", 9, "cross_track_peak_m", "{:.2f}"),
+    ("wp m", 6, lambda m: max(m["waypoint_errors_m"]) if m.get("waypoint_errors_m") else None, "{:.2f}"),
+    ("land m", 7, "final_pos_err_m", "{:.2f}"),
+    ("yaw-rec s", 10, "yaw_rate_recovery_s", "{:.2f}"),
+    ("turn v_min", 11, "turn_min_speed_m_s", "{:.1f}"),
+    ("nmpc ms med/p99", 16, lambda m: (m.get("nmpc_solve_ms") or {}).get("median") and
+     "{:.2f}/{:.2f}".format(m["nmpc_solve_ms"]["median"], m["nmpc_solve_ms"]["p99"]), "{}"),
+    ("ekf pos m", 10, lambda m: (m.get("estimator") or {}).get("pos_rms_m"), "{:.3f}"),
+    ("rtf", 5, "rtf", "{:.1f}"),
+)
+
+
+def summary_header() -> str:
+    return "".join(h.ljust(w) for h, w, _, _ in _COLUMNS)
+
+
 def _summary_row(m: dict) -> str:
-    def f(key, fmt="{:.2f}"):
-        v = m.get(key)
-        return "-" if v is None else fmt.format(v)
-    wp = m.get("waypoint_errors_m")
-    return (f"{m['scenario']:<18} {'PASS' if m.get('passed') else 'FAIL':<5} "
-            f"tilt {f('max_tilt_after_fault_deg', '{:5.1f}') if m.get('faults') else f('max_tilt_deg', '{:5.1f}')} deg  "
-            f"xtrack {f('cross_track_peak_m')} m  "
-            f"wp {'-' if not wp else f'{max(wp):.2f}'} m  "
-            f"land {f('final_pos_err_m')} m  "
-            f"yaw-rec {f('yaw_rate_recovery_s')} s  "
-            f"nmpc {('-' if not m.get('nmpc_solve_ms', {}).get('median') else '{:.2f}/{:.2f}'.format(m['nmpc_solve_ms']['median'], m['nmpc_solve_ms']['p99']))} ms  "
-            f"rtf {f('rtf', '{:.1f}')}")
+    cells = []
+    for _, w, key, fmt in _COLUMNS:
+        v = key(m) if callable(key) else m.get(key)
+        cells.append(("-" if v is None else fmt.format(v)).ljust(w))
+    return "".join(cells)
 
 
 def run_scenarios_cli(name: str, sets: list[str], seed: int | None, json_out: bool, out_root: str,
@@ -352,6 +365,8 @@ def run_scenarios_cli(name: str, sets: list[str], seed: int | None, json_out: bo
     scenarios = [apply_overrides(load(n), overrides) for n in names]  # all refused before any flies
     results = []
     turn_runs = []
+    if not json_out:
+        print(summary_header())
     for scn in scenarios:
         out_dir = new_run_dir(out_root, scn.name)
         m = run_scenario(scn, out_dir=out_dir, progress=not json_out, animate=animate)
@@ -421,6 +436,7 @@ def fly_mission(mission: str, faults: list[str], speed: float, articulation: str
     if json_out:
         print(json.dumps({k: v for k, v in m.items() if not k.startswith("_")}, default=_json_default))
     else:
+        print(summary_header())
         print(_summary_row(m))
         print(f"  run folder: {out_dir}")
     return 0 if m.get("passed") else 1
