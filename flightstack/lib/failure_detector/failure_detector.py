@@ -109,7 +109,10 @@ class FailureDetector:
         texts: list[StatusText] = []
         for f in inp.injections:
             self._apply_injection(f)
-        if inp.armed and not self._was_armed:
+        if inp.armed != self._was_armed:
+            # Effectiveness is only observable in flight: every flight starts from healthy
+            # rotors and re-learns (an injected stop mask persists; a real loss is flagged
+            # again within 0.2 s of take-off).
             self.estimator.reset()
             self.isolator.reset()
             self.attitude.reset()

@@ -6,8 +6,8 @@ from flightstack.lib.failure_detector.failure_detector import FailureDetector, F
 from flightstack.model.m4 import M4Model
 from flightstack.modules.mixer.config import failure_detector_config
 from flightstack.params import ParamStore
-from flightstack.topics import (ActuatorMotors, ArmingState, FailureInjection, SensorImu, VehicleLandDetected,
-                                VehicleState, VehicleStatus)
+from flightstack.topics import (ActuatorMotors, ArmingState, FailureInjection, NavigatorStatus, SensorImu,
+                                VehicleLandDetected, VehicleState, VehicleStatus)
 
 
 class FailureDetectorModule:
@@ -32,11 +32,15 @@ class FailureDetectorModule:
         b = self.bus
         vs = b.latest(VehicleStatus)
         ld = b.latest(VehicleLandDetected)
+        nav = b.latest(NavigatorStatus)
+        # Ground contact forces look like lost thrust: learn only clear of the ground, so
+        # not while (maybe) landed nor in the final descent of a landing.
+        near_ground = ld is not None and (ld.landed or ld.maybe_landed) or (nav is not None and nav.landing)
         inp = FailureDetectorInputs(
             imu=list(self._imu.drain()), state=b.latest(VehicleState),
             motor_commands=[(m.timestamp_us, m.T) for m in self._motors.drain()],
             armed=vs is not None and vs.arming_state == ArmingState.ARMED,
-            landed=bool(ld.landed) if ld is not None else False,
+            landed=bool(near_ground),
             injections=list(self._injections.drain()))
         status, texts = self.core.step(now_us, inp)
         b.publish(status)
