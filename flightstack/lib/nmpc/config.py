@@ -47,7 +47,10 @@ class NmpcConfig:
     limits: Limits = FAULT_TOLERANT
     weights: Weights = field(default_factory=Weights)
     weights_scale: float = 1.0
-    soft_weight: float = 1e5  # quadratic slack penalty on the state constraints
+    # Soft state constraints: penalty 0.5 Z r^2 on r = softplus_eps(violation), a smoothed
+    # max(0, violation) (eps in rad); smooth, so the RTI needs no active set for them.
+    soft_weight: float = 1e5
+    soft_smoothing: float = 0.01
     fault_info: str = "effectiveness"
     stage_reference: bool = False  # agile: cubic from the current state to the reference
     # Nominal joint angles the cost pulls toward: just inside the lower stop, so hover does
