@@ -1,8 +1,8 @@
 """Campaign throughput: the same small fixed campaign at 1 and at 2 local workers, in one
-run (DESIGN §7: `campaign` -> runs_per_min_1, runs_per_min_2). Runs use the CPU-bound
-stand-in runner (sitl.campaign.standin: the real pybullet plant, `duration_s` of sim each),
-so the figure measures the campaign machinery plus plant stepping, not the full stack.
-Wall time includes starting the worker processes, as a real campaign pays it."""
+run (DESIGN §7: `campaign` -> runs_per_min_1, runs_per_min_2). Each run is a real
+rotor-loss-hover scenario through the whole stack (take-off, then `duration_s` of hover with
+a complete rotor loss). Wall time includes starting the worker processes, as a real
+campaign pays it."""
 from __future__ import annotations
 
 import os
@@ -10,21 +10,21 @@ import tempfile
 import time
 from pathlib import Path
 
-RUNS = 24
+RUNS = 6
 SIM_S = 3.0
+RUNNER = "sitl.scenarios.runner:run_case"
 
 CAMPAIGN = f"""
 [campaign]
 name = "bench"
-scenario = "stage2-hover"
-runner = "sitl.campaign.standin:run_case"
+scenario = "rotor-loss-hover"
+runner = "{RUNNER}"
 runs = {RUNS}
 seed = 1
 [sweep]
 "fault.rotor" = [1, 2, 3, 4]
-"fault.time_s" = {{min = 0.5, max = 2.5}}
-"fault.lost_fraction" = [0.33, 0.66]
-"duration_s" = {SIM_S}
+"fault.time_s" = {{min = 0.5, max = 1.5}}
+"duration_s" = [{SIM_S}]
 """
 
 
@@ -50,7 +50,7 @@ def run() -> dict:
         "runs_per_min_1": one["runs_per_min"],
         "runs_per_min_2": two["runs_per_min"],
         "speedup": round(two["runs_per_min"] / one["runs_per_min"], 2),
-        "runs": RUNS, "sim_s_per_run": SIM_S, "runner": "sitl.campaign.standin:run_case",
+        "runs": RUNS, "sim_s_per_run": SIM_S, "runner": RUNNER,
         "wall_s_1": one["wall_s"], "wall_s_2": two["wall_s"],
         "mean_run_s_1": one["mean_run_s"], "mean_run_s_2": two["mean_run_s"],
         # ~1.0: the second worker had a core to itself; ~2.0: other load took it (shared machine)
