@@ -80,13 +80,7 @@ PARAM_MODULES = (
 def collect_declarations(module_names: Iterable[str] = PARAM_MODULES) -> list[Param]:
     decls: list[Param] = []
     for mod_name in module_names:
-        try:
-            mod = importlib.import_module(mod_name)
-        except ModuleNotFoundError as e:
-            if e.name and mod_name.startswith(e.name):
-                continue  # module not built yet
-            raise
-        decls.extend(mod.PARAMS)
+        decls.extend(importlib.import_module(mod_name).PARAMS)
     return decls
 
 

@@ -115,13 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 
-    for mod in ("mavlink.cli", "sitl.campaign.cli"):
-        try:
-            __import__(mod, fromlist=["register"]).register(sub)
-        except ModuleNotFoundError as e:
-            if e.name and mod.startswith(e.name):
-                continue
-            raise
+    for mod in ("mavlink.cli", "sitl.campaign.cli"):  # each area registers its own commands
+        __import__(mod, fromlist=["register"]).register(sub)
 
     a = ap.parse_args(argv)
     try:
