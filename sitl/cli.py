@@ -35,7 +35,7 @@ def cmd_sitl(a) -> int:
     from sitl.serve import serve
     return serve(speed=a.speed, duration_s=a.duration, articulation=a.articulation or "full",
                  seed=a.seed or 0, params=_parse_params(a.param), log_dir=a.log_dir,
-                 truth_state=a.truth_state, signing_key=a.signing_key)
+                 truth_state=a.truth_state, signing_key=a.signing_key, instance=a.instance)
 
 
 def cmd_fly(a) -> int:
@@ -78,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=None, help="stop after S simulated seconds")
     p.add_argument("--log-dir", default=None)
     p.add_argument("--signing-key", default=None, help="file holding a 32-byte MAVLink 2 signing key (hex)")
+    p.add_argument("--instance", type=int, default=0,
+                   help="PX4 instance number: every port + N and MAV_SYS_ID default 1 + N")
     _add_sim_options(p)
     p.set_defaults(func=cmd_sitl)
 

@@ -13,7 +13,7 @@ import time
 def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str = "full", seed: int = 0,
           params: dict | None = None, log_dir: str | None = None, truth_state: bool = False,
           signing_key: str | None = None, config: str = "fault_tolerant", storage_dir: str | None = None,
-          ready_file: str | None = None) -> int:
+          ready_file: str | None = None, instance: int = 0) -> int:
     from mavlink.endpoint import MavlinkEndpoint
     from sitl.sim import SimOptions, Simulation
 
@@ -27,8 +27,11 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
     if log_dir:
         os.makedirs(log_dir, exist_ok=True)
     storage_dir = storage_dir or log_dir
+    params = dict(params or {})
+    if instance:
+        params.setdefault("MAV_SYS_ID", 1 + instance)  # as PX4 SITL instances
     sim = Simulation(SimOptions(articulation=articulation, config=config, seed=seed,
-                                truth_state=truth_state, params=params or {}, speed=speed,
+                                truth_state=truth_state, params=params, speed=speed,
                                 storage_dir=storage_dir,
                                 param_file=os.path.join(storage_dir, "params.json") if storage_dir else None))
     ulog = None
@@ -45,10 +48,13 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
         except (OSError, ValueError) as e:
             print(f"m4 sitl: cannot read signing key {signing_key}: {e}", file=sys.stderr)
             return 2
-    endpoint = MavlinkEndpoint(sim.bus, sim.params, tlog=tlog_path, signing_key=key)
+    endpoint = MavlinkEndpoint(sim.bus, sim.params, tlog=tlog_path, signing_key=key, instance=instance,
+                               setup_signing_link="api")
     endpoint.start()
     sim.runner.edge = endpoint.poll
-    print(f"m4 sitl: serving MAVLink (GCS udp 18570 -> 14550, API 14580 -> 14540), "
+    gcs, api = endpoint.links["gcs"].config, endpoint.links["api"].config
+    print(f"m4 sitl: serving MAVLink (GCS udp {gcs.bind_port} -> {gcs.remote_port}, "
+          f"API {api.bind_port} -> {api.remote_port}), "
           f"articulation {articulation}, speed {speed:g}x", file=sys.stderr, flush=True)
     if ready_file:
         open(ready_file, "w").write("ready\n")

@@ -269,10 +269,7 @@ def _inject(sim, rotor: int, fraction: float) -> None:
 
 
 def _start_ulog(sim, path: str, scn: Scenario):
-    try:
-        from flightstack.logger.ulog_logger import UlogLogger
-    except ModuleNotFoundError:
-        return None
+    from flightstack.logger.ulog_logger import UlogLogger
     lg = UlogLogger(path, sim.params, info={"sys_name": "M4", "scenario": scn.name, "seed": str(scn.seed)})
     lg.attach(sim.bus)
     return lg
