@@ -75,7 +75,7 @@ def replay_folder(folder: str, out_dir: str | None) -> dict:
     sim.run_for((meta["end_us"] - sim.now_us) * 1e-6)
     sim.close()
     if out_dir:
-        write_trace(out_dir, opts, rec, sim.now_us)
+        write_trace(out_dir, sim, rec)
     old = np.load(os.path.join(folder, "truth.npz"))
     t_new, X_new = rec.truth.arrays()
     n = min(len(old["t"]), len(t_new))

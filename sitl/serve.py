@@ -33,7 +33,13 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
     sim = Simulation(SimOptions(articulation=articulation, config=config, seed=seed,
                                 truth_state=truth_state, params=params, speed=speed,
                                 storage_dir=storage_dir,
-                                param_file=os.path.join(storage_dir, "params.json") if storage_dir else None))
+                                param_file=os.path.join(storage_dir, "params.json") if storage_dir else None,
+                                journal_path=os.path.join(log_dir, "inputs.jsonl") if log_dir else None))
+    rec = None
+    if log_dir:  # the ground truth replay compares against
+        from sitl.scenarios.recorder import FlightRecorder
+        rec = FlightRecorder()
+        sim.bus.taps.append(rec)
     ulog = None
     tlog_path = os.path.join(log_dir, "flight.tlog") if log_dir else None
     if log_dir:
@@ -68,6 +74,9 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
         if ulog is not None:
             ulog.close()
         sim.close()
+        if rec is not None:
+            from sitl.scenarios.runner import write_trace
+            write_trace(log_dir, sim, rec)
     wall = time.perf_counter() - wall0
     print(f"m4 sitl: stopped after {sim.now_us * 1e-6:.1f} s simulated in {wall:.1f} s "
           f"(real-time factor {sim.now_us * 1e-6 / max(wall, 1e-9):.2f})", file=sys.stderr)

@@ -61,6 +61,9 @@ class Simulation:
         self.params.set_many({"M4_ARTICULATION": ARTICULATIONS.index(opts.articulation),
                               "M4_CONFIG": CONFIGURATIONS.index(opts.config),
                               "SIM_SPEED": opts.speed, **opts.params})
+        # What replay must start from: every value that differs from its default.
+        self.start_params = {n: v for n, v in self.params.values().items()
+                             if v != self.params.declaration(n).check(self.params.declaration(n).default)}
         self.bus = Bus()
         self.model = model_for(self.params)
         self.projection = LocalProjection()

@@ -75,7 +75,7 @@ def replay_tlog(path: str, out_root: str = "runs", seed: int = 0, timeout_s: flo
     span_s = (gcs[-1][0] - tau0) * 1e-6
     sim.run_until(done, timeout_s=span_s + timeout_s, check_every_s=0.05)
     sim.close()
-    write_trace(out_dir, opts, rec, sim.now_us)
+    write_trace(out_dir, sim, rec)
     ok = (rec.mission_complete_t is not None) and (orig_reached <= reached or not orig_reached)
     return {"original": path, "replay": out_dir, "gcs_messages": len(gcs),
             "inputs_replayed": state["k"], "mission_complete": rec.mission_complete_t is not None,

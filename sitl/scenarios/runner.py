@@ -236,18 +236,21 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
             ulog.close()
     sim.close()
     if out_dir:
-        write_trace(out_dir, opts, rec, sim.now_us)
+        write_trace(out_dir, sim, rec)
         _write_run_folder(out_dir, scn, m, rec, plan, resolved, animate)
     m["_recorder"] = rec
     m["_plan"] = plan
     return m
 
 
-def write_trace(out_dir: str, opts, rec: FlightRecorder, end_us: int) -> None:
+def write_trace(out_dir: str, sim, rec: FlightRecorder) -> None:
     """sim.json (how to rebuild the simulation) and truth.npz (float64 ground truth at the
-    recorder's rate) beside the logs: what `m4 replay` needs to re-fly and compare."""
+    recorder's rate) beside the logs: what `m4 replay` needs to re-fly and compare. The
+    parameters are the ones the run started with; later changes are in the journal."""
+    o = sim.opts.to_dict()
+    o.update(params=sim.start_params, param_file=None, storage_dir=None, journal_path=None)
     with open(os.path.join(out_dir, "sim.json"), "w") as f:
-        json.dump({"options": opts.to_dict(), "end_us": end_us}, f, indent=1)
+        json.dump({"options": o, "end_us": sim.now_us}, f, indent=1)
     t, X = rec.truth.arrays()
     np.savez(os.path.join(out_dir, "truth.npz"), t=t, X=X)
 

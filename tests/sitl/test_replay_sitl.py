@@ -1,0 +1,51 @@
+"""An `m4 sitl` session driven over real UDP replays bit for bit from its log folder: the
+journal holds every inbound command and parameter change at its simulated time."""
+import os
+import socket
+import subprocess
+
+from mavlink.gcs import GcsClient
+from sitl.replay import replay_folder
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _free_offset() -> int:
+    for k in range(30):
+        off = 4000 + 100 * ((os.getpid() + k) % 30)
+        socks = []
+        try:
+            for port in (18570, 14580, 14550, 14540):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", port + off))
+            return off
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no free UDP port block")
+
+
+def test_sitl_session_replays_bit_for_bit(tmp_path):
+    off = _free_offset()
+    logs = tmp_path / "session"
+    proc = subprocess.Popen([os.path.join(ROOT, ".venv", "bin", "m4"), "sitl", "--speed", "1", "--duration", "10",
+                             "--log-dir", str(logs)], cwd=ROOT, env=dict(os.environ, M4_MAVLINK_PORT_OFFSET=str(off)),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    gcs = GcsClient(f"udpin:127.0.0.1:{14550 + off}", sysid=255, compid=190, timeout_s=1.0)
+    try:
+        gcs.connect(60)
+        gcs.param_set("MIS_TAKEOFF_ALT", 3.0)
+        assert gcs.wait_armable(30)
+        gcs.arm()
+        gcs.set_mode("TAKEOFF")
+    finally:
+        gcs.close()
+        _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    rep = replay_folder(str(logs), str(tmp_path / "replay"))
+    assert rep["inputs_replayed"] >= 3  # the parameter, ARM, the mode change (+ GCS heartbeats)
+    assert rep["bit_identical"], rep["max_diff"]
+    assert rep["max_diff"]["position_m"] == 0.0
