@@ -38,6 +38,27 @@ class LinkConfig:
 PORT_OFFSET_ENV = "M4_MAVLINK_PORT_OFFSET"
 
 
+def free_port_offset(first: int = 1000, step: int = 100, tries: int = 30, salt: int = 0) -> int:
+    """A $M4_MAVLINK_PORT_OFFSET whose SITL ports (and a GCS's listeners) are all free now,
+    for running several SITLs side by side (tests, campaigns)."""
+    import socket as _socket
+    for k in range(tries):
+        off = first + step * ((salt + k) % tries)
+        socks = []
+        try:
+            for port in (18570, 14580, 14550, 14540, 14560):
+                s = _socket.socket(_socket.AF_INET, _socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", port + off))
+            return off
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no free block of UDP ports for a SITL")
+
+
 def default_link_config(name: str, instance: int = 0, port_offset: int | None = None) -> LinkConfig:
     """PX4 SITL's ports for vehicle instance i (px4-rc.mavlink): GCS 18570+i -> 14550,
     API 14580+i -> 14540+i. $M4_MAVLINK_PORT_OFFSET (default 0) shifts all four ports,

@@ -21,23 +21,8 @@ BIN = os.path.join(ROOT, ".venv", "bin")
 
 
 def _free_offset() -> int:
-    """A port offset whose SITL ports (and our listeners) are all free right now."""
-    import socket
-    for k in range(30):
-        off = 1000 + 100 * ((os.getpid() + k) % 30)
-        socks = []
-        try:
-            for port in (18570, 14580, 14550, 14540, 14560):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", port + off))
-            return off
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free UDP port block for a test SITL")
+    from mavlink.link import free_port_offset
+    return free_port_offset(1000, salt=os.getpid())
 
 
 OFFSET = _free_offset()

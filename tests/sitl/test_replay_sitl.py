@@ -1,7 +1,6 @@
 """An `m4 sitl` session driven over real UDP replays bit for bit from its log folder: the
 journal holds every inbound command and parameter change at its simulated time."""
 import os
-import socket
 import subprocess
 
 from mavlink.gcs import GcsClient
@@ -11,21 +10,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 def _free_offset() -> int:
-    for k in range(30):
-        off = 4000 + 100 * ((os.getpid() + k) % 30)
-        socks = []
-        try:
-            for port in (18570, 14580, 14550, 14540):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", port + off))
-            return off
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free UDP port block")
+    from mavlink.link import free_port_offset
+    return free_port_offset(4000, salt=os.getpid())
 
 
 def test_sitl_session_replays_bit_for_bit(tmp_path):
