@@ -52,6 +52,9 @@ class NmpcConfig:
     soft_weight: float = 1e5
     soft_smoothing: float = 0.01
     fault_info: str = "effectiveness"
+    # Integral action on top of "effectiveness": a disturbance wrench estimated from the
+    # prediction error absorbs what a stale or biased effectiveness estimate misses.
+    disturbance_observer: bool = False
     stage_reference: bool = False  # agile: cubic from the current state to the reference
     # Nominal joint angles the cost pulls toward: just inside the lower stop, so hover does
     # not sit on a (degenerate) joint-limit constraint.

@@ -67,8 +67,8 @@ class NmpcController:
             self.solver = IpoptSolver(self.ocp)
         else:
             raise ValueError(f"solver must be 'rti' or 'ipopt', got {solver!r}")
-        self.observer = (DisturbanceObserver(self.ocp, cc=cc) if config.fault_info == "disturbance"
-                         else None)
+        self.observer = (DisturbanceObserver(self.ocp, cc=cc)
+                         if config.fault_info == "disturbance" or config.disturbance_observer else None)
         self.failed_count = 0
         self.bad_input_count = 0
         self._last: SolveResult | None = None
@@ -136,7 +136,12 @@ class NmpcController:
 
     # ---- the tick ------------------------------------------------------------------------
     def step(self, now_us: int, state: VehicleState | None, reference: ReferenceTrajectory | None,
-             effectiveness: np.ndarray | None = None, armed: bool = True) -> NmpcPlan:
+             effectiveness: np.ndarray | None = None, armed: bool = True,
+             applied_T: np.ndarray | None = None, landed: bool = False) -> NmpcPlan:
+        """applied_T: the thrust the NMPC should believe was delivered since the last tick
+        (motor commands x assumed effectiveness), for the disturbance observer; default the
+        plan's own. landed: ground contact, where the observer would integrate the ground's
+        reaction as a disturbance: it is reset instead."""
         sample_us = state.timestamp_sample_us if state is not None else now_us
         if not armed:
             self.reset()
@@ -169,6 +174,10 @@ class NmpcController:
         lbu, ubu = self.ocp.input_bounds(eta)
         Xref, Uref, Qw = self.ocp.reference(x0, href, ubu)
         if self.observer is not None:
+            if landed:
+                self.observer.reset()
+            if applied_T is not None and np.all(np.isfinite(applied_T)):
+                self.observer.override_thrust(np.asarray(applied_T, dtype=float))
             F, tau = self.observer.update(now_us, x0)
             P = self.ocp.params(F, tau)
         else:

@@ -64,6 +64,14 @@ class DisturbanceObserver:
                                        -self._taumax, self._taumax)
         return self.F.copy(), self.tau.copy()
 
+    def override_thrust(self, T: np.ndarray) -> None:
+        """Replace the remembered thrust by what was really commanded (e.g. by the mixer)."""
+        if self._prev is not None:
+            t_prev, x_prev, u_prev, P_prev = self._prev
+            u = u_prev.copy()
+            u[self.ocp.L.T] = T
+            self._prev = (t_prev, x_prev, u, P_prev)
+
     def applied(self, now_us: int, x: np.ndarray, plan, P: np.ndarray) -> None:
         L = self.ocp.L
         u = np.zeros(self.ocp.nu)

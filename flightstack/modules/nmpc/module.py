@@ -4,15 +4,20 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import numpy as np
+
 from flightstack.bus import Bus
 from flightstack.lib.nmpc import config as nmpc_config
 from flightstack.lib.nmpc.controller import NmpcController
 from flightstack.model.m4 import M4Model
 from flightstack.params import ParamStore
-from flightstack.topics import (ArmingState, FailureDetectorStatus, JointCommand, NmpcPlan, ReferenceTrajectory,
-                                VehicleState, VehicleStatus)
+from flightstack.topics import (ActuatorMotors, ArmingState, FailureDetectorStatus, JointCommand, NmpcPlan,
+                                ReferenceTrajectory, VehicleLandDetected, VehicleState, VehicleStatus)
 
-_FAULT_INFO = ("none", "effectiveness", "disturbance")
+# M4_NMPC_FAULT -> (fault_info, disturbance observer on top). "effectiveness + observer"
+# (config.disturbance_observer) is not offered: it fixes a stale estimate in isolation but
+# destabilised the full stack at touchdown in stage2-waypoints.
+_FAULT_INFO = (("none", False), ("effectiveness", False), ("disturbance", False))
 
 
 def config_from_params(params: ParamStore, articulation: str | None = None) -> nmpc_config.NmpcConfig:
@@ -21,7 +26,8 @@ def config_from_params(params: ParamStore, articulation: str | None = None) -> n
         articulation = "full" if int(g("M4_ARTICULATION")) == 1 else "sagittal"
     profile = "agile" if int(g("M4_CONFIG")) == 1 else "fault_tolerant"
     cfg = nmpc_config.make(profile, articulation, N=int(g("M4_NMPC_N")), dt_s=float(g("M4_NMPC_DT")),
-                           fault_info=_FAULT_INFO[int(g("M4_NMPC_FAULT"))],
+                           fault_info=_FAULT_INFO[int(g("M4_NMPC_FAULT"))][0],
+                           disturbance_observer=_FAULT_INFO[int(g("M4_NMPC_FAULT"))][1],
                            weights_scale=float(g("M4_NMPC_W_SCALE")),
                            max_qp_iter=int(g("M4_NMPC_QP_ITER")), deadline_us=int(g("M4_NMPC_DL_US")))
     w = cfg.weights
@@ -67,8 +73,14 @@ class NmpcModule:
         vs = b.latest(VehicleStatus)
         armed = vs is not None and vs.arming_state == ArmingState.ARMED
         fd = b.latest(FailureDetectorStatus)
+        applied = None
+        motors = b.latest(ActuatorMotors)
+        if self.controller.observer is not None and motors is not None and self.last_plan is not None:
+            applied = np.asarray(motors.T, dtype=float) * self.last_plan.eta  # delivered, as believed
+        ld = b.latest(VehicleLandDetected)
+        landed = ld is not None and (ld.landed or ld.maybe_landed)
         plan = self.controller.step(now_us, b.latest(VehicleState), b.latest(ReferenceTrajectory),
-                                    fd.effectiveness if fd is not None else None, armed)
+                                    fd.effectiveness if fd is not None else None, armed, applied, landed)
         self.last_plan = plan
         b.publish(plan)
         b.publish(JointCommand(now_us, plan.phi_acc, plan.psi_acc))
