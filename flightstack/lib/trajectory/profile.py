@@ -20,6 +20,7 @@ import numpy as np
 from flightstack.lib.trajectory.path import Path
 
 DT_GRID_S = 0.01
+ARC_SPEED_LEAD = 0.6  # of v x the jerk window (see _hold_arc_speed)
 
 
 @dataclass(frozen=True)
@@ -91,7 +92,7 @@ class TimedPath:
         s_grid = np.linspace(sa, sb, n + 1)
         v_lim, a_lim = self._limits_along(s_grid)
         window = 2.0 * float(np.max(a_lim)) / max(self.limits.jerk, 1e-3)
-        v_cap = v_lim.copy()
+        v_cap = self._hold_arc_speed(s_grid, v_lim, window)
         for _ in range(8):
             t_u, v_u = self._accel_limited(s_grid - sa, v_cap, a_lim, v0, v1)
             t_f, s_f, v_f = self._smooth(t_u, v_u, window, L, v0, v1)
@@ -102,6 +103,27 @@ class TimedPath:
             # excess each round: converges from above without over-slowing the corner.
             v_cap = np.maximum(v_cap - 0.6 * np.clip(excess, 0.0, None), 0.02 * v_lim)
         return t_f, s_f, v_f
+
+    def _hold_arc_speed(self, s_grid: np.ndarray, v_lim: np.ndarray, window: float) -> np.ndarray:
+        """The cap with each arc's speed held ARC_SPEED_LEAD x v W beyond both of its ends.
+
+        The causal average runs about half a window behind the raw profile, so a raw profile
+        that brakes right up to the arc still brakes inside it (braking on top of the lateral
+        acceleration), and lowering the cap there makes the speed dip below the arc's limit.
+        Braking that ends, and acceleration that starts, a little beyond the arc keeps the
+        smoothed speed constant, at the arc's limit, all the way round."""
+        cap = v_lim.copy()
+        for pc in self.path.pieces:
+            if not pc.is_arc:
+                continue
+            inside = (s_grid >= pc.s0) & (s_grid <= pc.s0 + pc.length)
+            if not inside.any():
+                continue
+            v_arc = float(v_lim[inside].min())
+            lead = ARC_SPEED_LEAD * v_arc * window
+            near = (s_grid >= pc.s0 - lead) & (s_grid <= pc.s0 + pc.length + lead)
+            cap[near] = np.minimum(cap[near], v_arc)
+        return cap
 
     def _limits_along(self, s_grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         path, lim = self.path, self.limits
