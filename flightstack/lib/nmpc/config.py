@@ -106,13 +106,19 @@ def fault_tolerant(articulation: str = "full", **kw) -> NmpcConfig:
 
 
 def agile(articulation: str = "full", **kw) -> NmpcConfig:
-    w = Weights(pos_xy=60.0, pos_z=200.0, roll_pitch=20.0, yaw=40.0, joint_angle=0.5,
-                vel_xy=30.0, vel_z=40.0, rate_roll_pitch=1.0, rate_yaw=4.0, joint_rate=0.02,
+    # Roll/pitch 80 and yaw 120 (SITL agile turns at 27-30 m/s^2 lateral): with roll/pitch 20
+    # the body banked and pitched 35-45 deg together, which swung the ZYX heading 8-11 deg;
+    # held flatter, the rotors tilt instead and the heading stays within 2-4 deg.
+    w = Weights(pos_xy=60.0, pos_z=200.0, roll_pitch=80.0, yaw=120.0, joint_angle=0.5,
+                vel_xy=30.0, vel_z=40.0, rate_roll_pitch=4.0, rate_yaw=12.0, joint_rate=0.02,
                 thrust=0.005, joint_acc=1e-4, terminal_scale=4.0)
     if articulation == "sagittal":
         w = replace(w, yaw=0.0, rate_yaw=0.0)
+    # No staging here: the navigator already collocates the agile reference (M4_TRAJ_COLLOC),
+    # keeping its shape; staging again would replace the horizon's interior by a cubic to its
+    # last sample, which cuts every corner that sample has passed (0.77 m in a 30 deg turn).
     return NmpcConfig(articulation=articulation, profile="agile", limits=AGILE, weights=w,
-                      stage_reference=True, **kw)
+                      stage_reference=False, **kw)
 
 
 def thesis_baseline(articulation: str = "full", **kw) -> NmpcConfig:

@@ -22,11 +22,11 @@ def test_profiles_are_parameter_sets():
     ft, ag = nmpc_config.fault_tolerant("full"), nmpc_config.agile("full")
     assert (ft.limits.thrust_max_N, ag.limits.thrust_max_N) == (30.0, 50.0)
     assert ag.weights.roll_pitch < ft.weights.roll_pitch and ag.weights.pos_xy > ft.weights.pos_xy
-    assert ag.stage_reference and not ft.stage_reference
+    assert not ag.stage_reference and not ft.stage_reference  # the navigator collocates agile references
     sag = nmpc_config.fault_tolerant("sagittal")
     assert sag.weights.yaw == 0.0 and sag.weights.rate_yaw == 0.0
     # staged reference: starts at the current state, ends on the reference, smooth between
-    ocp = Ocp(NOMINAL, ag)
+    ocp = Ocp(NOMINAL, ag.with_(stage_reference=True))
     x0 = np.zeros(ocp.nx)
     x0[ocp.L.v] = [2.0, 0.0, 0.0]
     href = HorizonReference.hold([3.0, 0.0, 0.0], 0.0, ocp.N + 1)
@@ -41,7 +41,10 @@ def ramp_flights():
     md = NOMINAL.with_limits(AGILE)  # the plant's rotors may deliver 50 N
     out = {}
     for prof in ("agile", "fault_tolerant"):
-        c = NmpcController(md, nmpc_config.make(prof, "full"))
+        cfg = nmpc_config.make(prof, "full")
+        if prof == "agile":  # a raw step, not a navigator-collocated reference: stage it here
+            cfg = cfg.with_(stage_reference=True)
+        c = NmpcController(md, cfg)
         fl = closed_loop(c, "full", rotor=None, duration_s=5.0, model=md, reference=RAMP)
         a = fl.arrays()
         ref = sample_reference(RAMP, a["t_s"] * 1e6).p_N
