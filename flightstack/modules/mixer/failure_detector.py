@@ -6,8 +6,10 @@ from flightstack.lib.failure_detector.failure_detector import FailureDetector, F
 from flightstack.model.m4 import M4Model
 from flightstack.modules.mixer.config import failure_detector_config
 from flightstack.params import ParamStore
-from flightstack.topics import (ActuatorMotors, ArmingState, FailureInjection, NavigatorStatus, SensorImu,
-                                VehicleLandDetected, VehicleState, VehicleStatus)
+from flightstack.topics import (ActuatorMotors, ArmingState, FailureInjection, HomePosition, NavigatorStatus,
+                                SensorImu, VehicleLandDetected, VehicleState, VehicleStatus)
+
+GROUND_CLEARANCE_M = 1.0  # below this height in a landing, contact forces may begin
 
 
 class FailureDetectorModule:
@@ -33,11 +35,15 @@ class FailureDetectorModule:
         vs = b.latest(VehicleStatus)
         ld = b.latest(VehicleLandDetected)
         nav = b.latest(NavigatorStatus)
+        st = b.latest(VehicleState)
+        home = b.latest(HomePosition)
         # Ground contact forces look like lost thrust: learn only clear of the ground, so
-        # not while (maybe) landed nor in the final descent of a landing.
-        near_ground = ld is not None and (ld.landed or ld.maybe_landed) or (nav is not None and nav.landing)
+        # not while (maybe) landed nor in the last metre of a landing.
+        low = st is None or home is None or home.p_N[2] - st.p_N[2] < GROUND_CLEARANCE_M
+        near_ground = (ld is not None and (ld.landed or ld.maybe_landed)) or \
+            (nav is not None and nav.landing and low)
         inp = FailureDetectorInputs(
-            imu=list(self._imu.drain()), state=b.latest(VehicleState),
+            imu=list(self._imu.drain()), state=st,
             motor_commands=[(m.timestamp_us, m.T) for m in self._motors.drain()],
             armed=vs is not None and vs.arming_state == ArmingState.ARMED,
             landed=bool(near_ground),
