@@ -1,7 +1,7 @@
 """NMPC configurations (thesis §3.3): parameter sets, not code paths.
 
 Two profiles — fault-tolerant (T_max 30 N, weights that favour roll/pitch) and agile
-(T_max 50 N, tracking and velocity weights, reference staged along the horizon) — times two
+(T_max 50 N, tracking and velocity weights, on the navigator's collocated reference) — times two
 articulation modes — full (sagittal + frontal joints, yaw penalised) and sagittal-only (frontal
 joints fixed at 0 and dropped from the OCP, yaw free). `fault_info` chooses what the NMPC is
 told about rotor faults: "none" (the thesis' claim), "effectiveness" (the estimated rotor
