@@ -43,6 +43,22 @@ def test_agile_corner_within_limits(angle):
     assert sp[0] == pytest.approx(0.0, abs=1e-9)
 
 
+@pytest.mark.parametrize("angle", [90, 120, 150])
+def test_arc_is_flown_at_its_lateral_limit_speed_without_braking_inside(angle):
+    """The jerk smoothing lags the raw profile: unless the arc speed is held a little beyond
+    the arc, the smoothed profile brakes inside it and dips below sqrt(a_lat r)."""
+    path, pts = corner(angle, margin=1.6)
+    tp = TimedPath(path, AGILE)
+    t, p, v, a, sp, at = profile(tp)
+    arc = next(pc for pc in path.pieces if pc.is_arc)
+    s, _, _ = tp.state(t)
+    on_arc = (s >= arc.s0) & (s <= arc.s0 + arc.length)
+    v_arc = min(14.5, math.sqrt(31.9 * arc.radius))
+    assert sp[on_arc].min() >= 0.995 * v_arc and sp[on_arc].max() <= 1.005 * v_arc
+    assert np.abs(at[on_arc]).max() <= 0.5  # no braking on top of the lateral acceleration
+    assert np.linalg.norm(a[on_arc], axis=1).max() <= 31.9 * 1.02
+
+
 def test_corner_speed_falls_with_the_turn_angle_and_matches_the_thesis_shape():
     speeds = {}
     for angle in (30, 60, 90, 120):
