@@ -56,7 +56,7 @@ class NativeRti:
         lib = ctypes.CDLL(str(lib_path))
         lib.rti_create.restype = ctypes.c_void_p
         lib.rti_create.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
-        lib.rti_bind.argtypes = [ctypes.c_void_p] + [ctypes.c_void_p] * 17
+        lib.rti_bind.argtypes = [ctypes.c_void_p] + [ctypes.c_void_p] * 18
         lib.rti_solve.argtypes = [ctypes.c_void_p]
         lib.rti_solve.restype = ctypes.c_int
         lib.rti_linearise.argtypes = [ctypes.c_void_p, ctypes.c_int, _DP, _DP, _DP]
@@ -82,13 +82,14 @@ class NativeRti:
         self.lc = z((N, ncm))
         self.uc = z((N, ncm))
         self.Zc = z(ncm)
-        self.act_u = z((N, nu))  # input active set: -1 lower, 0 free, +1 upper (warm start)
+        self.act_u = z((N, nu))
+        self.act_c = z((N, ncm))
         # max PDAS iterations, Huu regularisation, input hysteresis, soft-constraint
         # smoothing, proximal x / u (the last three set by RtiSolver from the config)
         self.opt = np.array([12.0, 1e-9, 1e-6, 0.01, 0.0, 0.0, 0.0, 0.0])
         self.info = z(len(INFO))
         bufs = (self.x0, self.X, self.U, self.P, self.dt, self.Xref, self.Uref, self.Qw, self.Rw,
-                self.lbu, self.ubu, self.lc, self.uc, self.Zc, self.act_u, self.opt,
+                self.lbu, self.ubu, self.lc, self.uc, self.Zc, self.act_u, self.act_c, self.opt,
                 self.info)
         self._bufs = bufs  # C holds their addresses: keep them alive and never rebind
         lib.rti_bind(self._h, *[b.ctypes.data for b in bufs])

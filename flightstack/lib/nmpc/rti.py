@@ -99,6 +99,7 @@ class RtiSolver:
             be.X[:] = X[j - 1] + w[:, None] * (X[j] - X[j - 1])
             be.U[:] = be.U[ju]
             be.act_u[:] = be.act_u[ju]
+            be.act_c[:] = be.act_c[np.minimum(j[1:] - 1, len(t) - 2)]
         yi = self.ocp.yaw_index
         turns = np.round((yaw0 - be.X[0, yi]) / (2 * np.pi))
         if turns:
@@ -111,7 +112,7 @@ class RtiSolver:
         cfg = self.ocp.cfg
         e0 = self.ocp.L.eul.start
         eul = slice(e0, e0 + 2)  # roll, pitch (yaw may spin freely)
-        saved = (be.X.copy(), be.U.copy(), be.act_u.copy())
+        saved = (be.X.copy(), be.U.copy(), be.act_u.copy(), be.act_c.copy())
         px, pu = be.opt[4], be.opt[5]
         status = be.solve()
         try:
@@ -120,7 +121,7 @@ class RtiSolver:
                 if step <= cfg.max_step_rad:
                     break
                 self.guarded_count += 1
-                be.X[:], be.U[:], be.act_u[:] = saved
+                be.X[:], be.U[:], be.act_u[:], be.act_c[:] = saved
                 be.opt[4] *= 10.0
                 be.opt[5] *= 10.0
                 status = be.solve()
@@ -136,6 +137,7 @@ class RtiSolver:
             be.X[:] = x0
             be.U[:] = np.clip(Uref, lbu, ubu)
             be.act_u[:] = 0.0
+            be.act_c[:] = 0.0
         else:
             self._shift(elapsed_s, float(x0[self.ocp.yaw_index]))
         be.x0[:] = x0

@@ -39,7 +39,7 @@ int rom_lin_work(casadi_int *sz_arg, casadi_int *sz_res, casadi_int *sz_iw, casa
 typedef struct {
     /* bound buffers (Python-owned) */
     const double *x0, *P, *dt, *Xref, *Uref, *Qw, *Rw, *lbu, *ubu, *lc, *uc, *Zc, *opt;
-    double *X, *U, *info, *act_u;
+    double *X, *U, *info, *act_u, *act_c;
     int idxbx[NBX > 0 ? NBX : 1];
     double C[NG > 0 ? NG : 1][NX];
     /* linearisation */
@@ -92,10 +92,10 @@ void *rti_create(const int *idxbx, const double *C) {
 void rti_bind(rti_t *h, const double *x0, double *X, double *U, const double *P, const double *dt,
               const double *Xref, const double *Uref, const double *Qw, const double *Rw,
               const double *lbu, const double *ubu, const double *lc, const double *uc,
-              const double *Zc, double *act_u, const double *opt, double *info) {
+              const double *Zc, double *act_u, double *act_c, const double *opt, double *info) {
     h->x0 = x0; h->X = X; h->U = U; h->P = P; h->dt = dt; h->Xref = Xref; h->Uref = Uref;
     h->Qw = Qw; h->Rw = Rw; h->lbu = lbu; h->ubu = ubu; h->lc = lc; h->uc = uc; h->Zc = Zc;
-    h->act_u = act_u; h->opt = opt; h->info = info;
+    h->act_u = act_u; h->act_c = act_c; h->opt = opt; h->info = info;
 }
 
 static int linearise(rti_t *h, int k) {
