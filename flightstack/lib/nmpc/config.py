@@ -47,10 +47,7 @@ class NmpcConfig:
     limits: Limits = FAULT_TOLERANT
     weights: Weights = field(default_factory=Weights)
     weights_scale: float = 1.0
-    # Soft state constraints: penalty 0.5 Z r^2 on r = softplus_eps(violation), a smoothed
-    # max(0, violation) (eps in rad); smooth, so the RTI needs no active set for them.
-    soft_weight: float = 1e5
-    soft_smoothing: float = 0.01
+    soft_weight: float = 1e5  # quadratic slack penalty on the state constraints
     fault_info: str = "effectiveness"
     # Integral action on top of "effectiveness": a disturbance wrench estimated from the
     # prediction error absorbs what a stale or biased effectiveness estimate misses.

@@ -1,5 +1,5 @@
 """The thesis' solver, kept runnable for side-by-side timing: the same OCP (model, cost,
-constraints, soft-constraint penalty) as a multiple-shooting NLP solved to convergence by CasADi + IPOPT with
+constraints, slack) as a multiple-shooting NLP solved to convergence by CasADi + IPOPT with
 the exact Hessian, warm-started from the shifted previous solution. The thesis ran it with
 N = 5, dt = 0.1 s at 10 Hz (config.thesis_baseline)."""
 from __future__ import annotations
@@ -11,13 +11,6 @@ import numpy as np
 
 from flightstack.lib.nmpc.ocp import Ocp
 from flightstack.lib.nmpc.rti import FAILED, MAX_ITER, OK, SolveResult
-
-def _softplus(a, eps: float):
-    """eps * log(1 + exp(a / eps)), overflow-safe: the smoothed max(0, a) of the soft
-    constraints (the same penalty the RTI solvers use)."""
-    z = a / eps
-    return eps * (ca.fmax(z, 0) + ca.log1p(ca.exp(-ca.fabs(z))))
-
 
 IPOPT_OPTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 200,
               "expand": True}  # SX graph: the fast way to run the thesis formulation
@@ -41,6 +34,7 @@ class IpoptSolver:
         rk4 = ocp.rom.rk4(ocp.cfg.rk4_substeps)
         X = ca.MX.sym("X", nx, N + 1)
         U = ca.MX.sym("U", nu, N)
+        S = ca.MX.sym("S", nc, N)
         x0 = ca.MX.sym("x0", nx)
         Xr = ca.MX.sym("Xr", nx, N + 1)
         Ur = ca.MX.sym("Ur", nu, N)
@@ -57,43 +51,54 @@ class IpoptSolver:
         Csel = ca.DM(sel)
         F = rk4.map(N)
         Xn = F(X[:, :N], U, ca.repmat(Pp, 1, N), dts)
-        cx = Csel @ X[:, 1:]
-        eps = ocp.cfg.soft_smoothing
-        lc, uc = ca.repmat(ca.DM(ocp.lc), 1, N), ca.repmat(ca.DM(ocp.uc), 1, N)
-        soft = _softplus(cx - uc, eps) ** 2 + _softplus(lc - cx, eps) ** 2
         J = 0.5 * ca.sum1(ca.sum2(Qw * (X - Xr) ** 2)) + 0.5 * ca.sum1(ca.sum2(Rw * (U - Ur) ** 2)) \
-            + 0.5 * ca.sum1(ca.sum2(ca.repmat(Zc, 1, N) * soft))
-        g = ca.vertcat(ca.vec(X[:, 0] - x0), ca.vec(X[:, 1:] - Xn))
-        w = ca.vertcat(ca.vec(X), ca.vec(U))
+            + 0.5 * ca.sum1(ca.sum2(ca.repmat(Zc, 1, N) * S ** 2))
+        cx = Csel @ X[:, 1:]
+        g = ca.vertcat(ca.vec(X[:, 0] - x0), ca.vec(X[:, 1:] - Xn), ca.vec(cx - S), ca.vec(cx + S))
+        w = ca.vertcat(ca.vec(X), ca.vec(U), ca.vec(S))
         p = ca.vertcat(x0, ca.vec(Xr), ca.vec(Ur), ca.vec(Qw), Pp)
         self._solver = ca.nlpsol("nmpc_ipopt", "ipopt", {"x": w, "f": J, "g": g, "p": p}, opts)
         self._ng_dyn = nx * (N + 1)
-        self._lbg = np.zeros(self._ng_dyn)
-        self._ubg = np.zeros(self._ng_dyn)
+        lc = np.tile(ocp.lc, N)  # column-major vec of [nc, N]
+        uc = np.tile(ocp.uc, N)
+        self._lbg = np.concatenate([np.zeros(self._ng_dyn), np.full(nc * N, -np.inf), lc])
+        self._ubg = np.concatenate([np.zeros(self._ng_dyn), uc, np.full(nc * N, np.inf)])
 
     def reset(self) -> None:
         self._w0 = None
         self._lam_g = None
 
     def warm_start(self, X: np.ndarray, U: np.ndarray) -> None:
-        """Start the next solve from this trajectory."""
-        self._w0 = np.concatenate([X.ravel(), U.ravel()])
+        """Start the next solve from this trajectory (slacks from its violations)."""
+        ocp = self.ocp
+        sel = np.zeros((ocp.nc, ocp.nx))
+        for j, i in enumerate(ocp.idxbx):
+            sel[j, i] = 1.0
+        if ocp.C is not None:
+            sel[len(ocp.idxbx):] = ocp.C
+        c = X[1:] @ sel.T
+        S = np.maximum(np.maximum(c - ocp.uc, ocp.lc - c), 0.0)
+        self._w0 = np.concatenate([X.ravel(), U.ravel(), S.ravel()])
         self._lam_g = None
 
     def _unpack(self, w: np.ndarray):
         nx, nu, nc, N = self._sizes
         a = nx * (N + 1)
-        return w[:a].reshape(N + 1, nx), w[a:].reshape(N, nu)
+        b = a + nu * N
+        X = w[:a].reshape(N + 1, nx)
+        U = w[a:b].reshape(N, nu)
+        S = w[b:].reshape(N, nc)
+        return X, U, S
 
     def _shift(self, tau: float) -> None:
         t = self.ocp.t_nodes
-        X, U = self._unpack(self._w0)
+        X, U, S = self._unpack(self._w0)
         ts = np.minimum(t + tau, t[-1])
         j = np.clip(np.searchsorted(t, ts, side="right"), 1, len(t) - 1)
         a = (ts - t[j - 1]) / (t[j] - t[j - 1])
         X = X[j - 1] + a[:, None] * (X[j] - X[j - 1])
         ju = np.minimum(j[:-1] - 1, len(t) - 2)
-        self._w0 = np.concatenate([X.ravel(), U[ju].ravel()])
+        self._w0 = np.concatenate([X.ravel(), U[ju].ravel(), S[ju].ravel()])
 
     def solve(self, x0, Xref, Uref, Qw, lbu, ubu, P, elapsed_s: float) -> SolveResult:
         nx, nu, nc, N = self._sizes
@@ -101,18 +106,18 @@ class IpoptSolver:
         if self._w0 is None:
             X = np.tile(x0, (N + 1, 1))
             U = np.tile(np.clip(Uref[0], lbu, ubu), (N, 1))
-            self._w0 = np.concatenate([X.ravel(), U.ravel()])
+            self._w0 = np.concatenate([X.ravel(), U.ravel(), np.zeros(N * nc)])
         elif elapsed_s > 0:
             self._shift(elapsed_s)
         yi = self.ocp.yaw_index
-        X0, _ = self._unpack(self._w0)
+        X0, _, _ = self._unpack(self._w0)
         turns = np.round((x0[yi] - X0[0, yi]) / (2 * np.pi))
         if turns:
             X0 = X0.copy()
             X0[:, yi] += 2 * np.pi * turns
             self._w0[: nx * (N + 1)] = X0.ravel()
-        lbw = np.concatenate([np.full(nx * (N + 1), -np.inf), np.tile(lbu, N)])
-        ubw = np.concatenate([np.full(nx * (N + 1), np.inf), np.tile(ubu, N)])
+        lbw = np.concatenate([np.full(nx * (N + 1), -np.inf), np.tile(lbu, N), np.zeros(nc * N)])
+        ubw = np.concatenate([np.full(nx * (N + 1), np.inf), np.tile(ubu, N), np.full(nc * N, np.inf)])
         p = np.concatenate([x0, Xref.ravel(), Uref.ravel(), Qw.ravel(), P])
         args = dict(x0=self._w0, p=p, lbx=lbw, ubx=ubw, lbg=self._lbg, ubg=self._ubg)
         if self._lam_g is not None:
@@ -129,7 +134,7 @@ class IpoptSolver:
         else:
             self.reset()
             status = FAILED
-        X, U = self._unpack(w)
+        X, U, _ = self._unpack(w)
         return SolveResult(X.copy(), U.copy(), status, int(stats.get("iter_count", 0)),
                            float(sol["f"]), time.perf_counter() - t0,
                            {"return_status": stats.get("return_status", "")})

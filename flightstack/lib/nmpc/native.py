@@ -84,9 +84,7 @@ class NativeRti:
         self.Zc = z(ncm)
         self.act_u = z((N, nu))
         self.act_c = z((N, ncm))
-        # max PDAS iterations, Huu regularisation, input hysteresis, soft-constraint
-        # smoothing, proximal x / u (the last three set by RtiSolver from the config)
-        self.opt = np.array([12.0, 1e-9, 1e-6, 0.01, 0.0, 0.0, 0.0, 0.0])
+        self.opt = np.array([12.0, 1e-9, 1e-6, 1e-9, 0.0, 0.0, 3.0, 0.0])
         self.info = z(len(INFO))
         bufs = (self.x0, self.X, self.U, self.P, self.dt, self.Xref, self.Uref, self.Qw, self.Rw,
                 self.lbu, self.ubu, self.lc, self.uc, self.Zc, self.act_u, self.act_c, self.opt,

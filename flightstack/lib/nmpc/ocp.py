@@ -5,8 +5,7 @@ Bounds thrust in [0, T_max * eta_i] (the delivered thrust; eta from the fault in
        joint accelerations in [-a_max, a_max]                                  (hard)
        roll/pitch in [-tilt_max, tilt_max], joint angles in [min, max], and in sagittal-only
        mode phi_front + phi_rear <= pair_max per side                          (soft)
-The soft constraints are penalised (0.5 Z softplus(violation)^2, config.soft_weight and
-soft_smoothing), so the QP is never infeasible.
+The soft constraints carry a quadratic slack penalty so the QP is never infeasible.
 """
 from __future__ import annotations
 

@@ -2,10 +2,10 @@
 compiler (derivatives then run in CasADi's virtual machine), and a reference for the
 native solver. Same buffers and meaning as native.NativeRti.
 
-Variables z = [x_0..x_N, u_0..u_{N-1}]; rows: x_0 = x0, dynamics, input bounds. The soft
-state constraints enter the cost as the same Gauss-Newton model of the smoothed penalty the
-native solver uses. The dynamics blocks are dense in the pattern (explicit zeros), so each
-tick only overwrites numbers."""
+Variables z = [x_0..x_N, u_0..u_{N-1}, s_1..s_N] (s: one slack per soft constraint and
+stage, penalised 0.5 Z s^2); rows: x_0 = x0, dynamics, input bounds, c(x_k) -/+ s_k against
+the soft bounds, s >= 0. The dynamics blocks are dense in the pattern (explicit zeros), so
+each tick only overwrites numbers."""
 from __future__ import annotations
 
 import time
@@ -21,15 +21,7 @@ from flightstack.lib.nmpc.ocp import Ocp
 
 _SOLVED = (int(osqp.SolverStatus.OSQP_SOLVED), int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE))
 _MAX_ITER = int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
-
-
-def _softplus(a: np.ndarray, eps: float):
-    """eps * log(1 + exp(a / eps)) and its derivative, overflow-safe (as rti_pdas.c)."""
-    z = np.clip(a / eps, -60.0, 60.0)
-    e = np.exp(-np.abs(z))
-    s = eps * (np.maximum(z, 0.0) + np.log1p(e))
-    ds = np.where(z >= 0, 1.0 / (1.0 + e), e / (1.0 + e))
-    return s, ds
+_INF = 1e20
 
 
 class OsqpRti:
@@ -69,13 +61,16 @@ class OsqpRti:
     def _build_pattern(self) -> None:
         nx, nu, N, nc = self.nx, self.nu, self.N, self.nc
         self.nz_x, self.nz_u = nx * (N + 1), nu * N
-        n = self.nz_x + self.nz_u
+        n = self.nz_x + self.nz_u + nc * N
         self.n = n
+        ux = lambda k: self.nz_x + k * nu  # noqa: E731  column of u_k
+        sx = lambda k: self.nz_x + self.nz_u + (k - 1) * nc  # noqa: E731  column of s_k (k >= 1)
         rows, cols, tags = [], [], []
         r = 0
         for i in range(nx):  # x_0 = x0
             rows.append(r + i), cols.append(i), tags.append(-1)
         r += nx
+        self._row_dyn = r
         # dynamics: x_{k+1} - A x_k - B u_k = b ; tags >= 0 index into the flat [A_k, B_k] values
         self._nAB = nx * (nx + nu)
         for k in range(N):
@@ -86,40 +81,44 @@ class OsqpRti:
                     rows.append(r + i), cols.append(k * nx + j), tags.append(k * self._nAB + j * nx + i)
             for j in range(nu):
                 for i in range(nx):
-                    rows.append(r + i), cols.append(self.nz_x + k * nu + j),
-                    tags.append(k * self._nAB + nx * nx + j * nx + i)
+                    rows.append(r + i), cols.append(ux(k) + j), tags.append(k * self._nAB + nx * nx + j * nx + i)
             r += nx
+        self._row_u = r
         for k in range(N):
             for j in range(nu):
-                rows.append(r + j), cols.append(self.nz_x + k * nu + j), tags.append(-1)
+                rows.append(r + j), cols.append(ux(k) + j), tags.append(-1)
             r += nu
+        self._row_soft = r
+        sel = self._sel
+        fixed_vals = {}
+        for sign in (-1.0, +1.0):  # c - s <= uc ; c + s >= lc
+            for k in range(1, N + 1):
+                for j in range(nc):
+                    for i in np.nonzero(sel[j])[0]:
+                        rows.append(r + j), cols.append(k * nx + i), tags.append(-2 - len(fixed_vals))
+                        fixed_vals[len(fixed_vals)] = sel[j, i]
+                    rows.append(r + j), cols.append(sx(k) + j), tags.append(-2 - len(fixed_vals))
+                    fixed_vals[len(fixed_vals)] = sign
+                r += nc
+        self._row_s = r
+        for k in range(1, N + 1):
+            for j in range(nc):
+                rows.append(r + j), cols.append(sx(k) + j), tags.append(-1)
+            r += nc
         self.m = r
         rows, cols, tags = np.array(rows), np.array(cols), np.array(tags)
         order = np.lexsort((rows, cols))
         rows, cols, tags = rows[order], cols[order], tags[order]
-        self._A_indices = rows.astype(np.int64)
-        self._A_indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=n))])
-        self._A_data = np.where(tags == -1, 1.0, 0.0)
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=n))])
+        self._A_indices, self._A_indptr = rows.astype(np.int64), indptr
+        data = np.zeros(len(rows))
+        data[tags == -1] = 1.0
+        for t, v in fixed_vals.items():
+            data[tags == -2 - t] = v
+        self._A_data = data
         dyn = tags >= 0
         self._dyn_pos = np.nonzero(dyn)[0]
         self._dyn_src = tags[dyn]
-        # Hessian (upper triangle): the diagonal plus, per stage, the couplings of general
-        # soft-constraint rows (sagittal pairs)
-        sel = self._sel
-        pr, pc = list(range(n)), list(range(n))
-        pairs = set()
-        for j in range(nc):
-            nzj = np.nonzero(sel[j])[0]
-            pairs |= {(int(a), int(b)) for a in nzj for b in nzj if a < b}
-        self._pairs = sorted(pairs)
-        for k in range(1, N + 1):
-            for a, b in self._pairs:
-                pr.append(k * nx + a), pc.append(k * nx + b)
-        pr, pc = np.array(pr), np.array(pc)
-        order = np.lexsort((pr, pc))
-        self._P_perm = np.argsort(order)  # position in CSC data of each entry above
-        self._P_indices = pr[order].astype(np.int64)
-        self._P_indptr = np.concatenate([[0], np.cumsum(np.bincount(pc[order], minlength=n))])
 
     # ---- one tick ------------------------------------------------------------------------
     def _linearise(self):
@@ -129,16 +128,6 @@ class OsqpRti:
         A = np.asarray(A).reshape(self.nx, N, self.nx)  # rows i, (k, j)
         B = np.asarray(B).reshape(self.nx, N, self.nu)
         return xn, A, B
-
-    def _soft_terms(self):
-        """Gauss-Newton model of the smoothed soft-constraint penalty at the linearisation
-        point (as rti_pdas.c): curvature hc [N, nc] and linear coefficient gc [N, nc]."""
-        nc, eps = self.nc, max(self.opt[3], 1e-9)
-        v = self.X[1:] @ self._sel.T
-        su, du = _softplus(v - self.uc[:, :nc], eps)
-        sl, dl = _softplus(self.lc[:, :nc] - v, eps)
-        Z = self.Zc[:nc]
-        return Z * (du * du + dl * dl), Z * (du * (su - du * v) - dl * (sl + dl * v))
 
     def solve(self) -> int:
         nx, nu, N, nc = self.nx, self.nu, self.N, self.nc
@@ -150,31 +139,26 @@ class OsqpRti:
                             axis=1).ravel()  # per k: column-major A then B
         self._A_data[self._dyn_pos] = -AB[self._dyn_src]
         t1 = time.perf_counter()
-        # tracking + soft penalties + the same proximal step terms as the native solver
+        # tracking + the same proximal (Levenberg-Marquardt) step terms as the native solver
         sx, su = self.opt[4], self.opt[5]
-        hc, gc = self._soft_terms()
-        Hx = self.Qw + sx
-        qx = -(self.Qw * self.Xref + sx * self.X)
-        Hx[1:] += hc @ (self._sel ** 2)  # box rows: diagonal; general rows: diagonal part
-        qx[1:] += gc @ self._sel
-        diag = np.concatenate([Hx.ravel(), (self.Rw + su).ravel()])
-        offd = np.zeros((N, len(self._pairs)))
-        for m, (ia, ib) in enumerate(self._pairs):
-            offd[:, m] = hc @ (self._sel[:, ia] * self._sel[:, ib])
-        Pvals = np.concatenate([np.maximum(diag, 1e-9), offd.ravel()])
-        Px = np.empty_like(Pvals)
-        Px[self._P_perm] = Pvals
-        q = np.concatenate([qx.ravel(), -(self.Rw * self.Uref + su * self.U).ravel()])
-        l = np.concatenate([self.x0, b.ravel(), self.lbu.ravel()])
-        u = np.concatenate([self.x0, b.ravel(), self.ubu.ravel()])
+        q = np.concatenate([-(self.Qw * self.Xref + sx * self.X).ravel(),
+                            -(self.Rw * self.Uref + su * self.U).ravel(), np.zeros(N * nc)])
+        Pd = np.concatenate([(self.Qw + sx).ravel(), (self.Rw + su).ravel(), np.tile(self.Zc[:nc], N)])
+        Pd = np.maximum(Pd, 1e-9)
+        l = np.concatenate([self.x0, b.ravel(), self.lbu.ravel(),
+                            np.full(N * nc, -_INF), self.lc[:, :nc].ravel(), np.zeros(N * nc)])
+        u = np.concatenate([self.x0, b.ravel(), self.ubu.ravel(),
+                            self.uc[:, :nc].ravel(), np.full(N * nc, _INF), np.full(N * nc, _INF)])
         if self._solver is None:
             self._solver = osqp.OSQP()
-            Pm = sp.csc_matrix((Px, self._P_indices, self._P_indptr), shape=(self.n, self.n))
+            Pm = sp.diags(Pd, format="csc")
             Am = sp.csc_matrix((self._A_data, self._A_indices, self._A_indptr), shape=(self.m, self.n))
             self._solver.setup(Pm, q, Am, l, u, **self._settings)
         else:
-            self._solver.update(q=q, l=l, u=u, Px=Px, Ax=self._A_data)
-        self._solver.warm_start(x=np.concatenate([self.X.ravel(), self.U.ravel()]), y=self._y)
+            self._solver.update(q=q, l=l, u=u, Px=Pd, Ax=self._A_data)
+        S = np.maximum(self._soft_violation(), 0.0)
+        zw = np.concatenate([self.X.ravel(), self.U.ravel(), S.ravel()])
+        self._solver.warm_start(x=zw, y=self._y)
         res = self._solver.solve(raise_error=False)
         st = res.info.status_val
         ok = st in _SOLVED or st == _MAX_ITER
@@ -182,7 +166,7 @@ class OsqpRti:
         z = res.x
         if ok and z is not None and np.all(np.isfinite(z)):
             self.X[:] = z[: self.nz_x].reshape(N + 1, nx)
-            self.U[:] = z[self.nz_x:].reshape(N, nu)
+            self.U[:] = z[self.nz_x: self.nz_x + self.nz_u].reshape(N, nu)
             self._y = res.y
         else:
             status = 3 if ok else 2
@@ -190,16 +174,17 @@ class OsqpRti:
         t2 = time.perf_counter()
         Xd = self.X - self.Xref
         Ud = self.U - self.Uref
-        v = self.X[1:] @ self._sel.T
-        eps = max(self.opt[3], 1e-9)
-        s_u, _ = _softplus(v - self.uc[:, :nc], eps)
-        s_l, _ = _softplus(self.lc[:, :nc] - v, eps)
-        viol = np.maximum(np.maximum(v - self.uc[:, :nc], self.lc[:, :nc] - v), 0.0)
+        viol = self._soft_violation()
         cost = 0.5 * float(np.sum(self.Qw * Xd * Xd) + np.sum(self.Rw * Ud * Ud)
-                           + np.sum(self.Zc[:nc] * (s_u * s_u + s_l * s_l)))
+                           + np.sum(self.Zc[:nc] * viol * viol))
         self.info[:] = [status, res.info.iter, cost, t1 - t0, t2 - t1,
                         float(np.max(np.abs(xn - self.X[1:]))), float(viol.max(initial=0.0)), 0, 0, 0]
         return status
+
+    def _soft_violation(self) -> np.ndarray:
+        c = self.X[1:] @ self._sel.T  # [N, nc]
+        nc = self.nc
+        return np.maximum(np.maximum(c - self.uc[:, :nc], self.lc[:, :nc] - c), 0.0)
 
     def info_dict(self) -> dict:
         return dict(zip(INFO, self.info.tolist()))

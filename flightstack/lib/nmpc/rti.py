@@ -62,7 +62,6 @@ class RtiSolver:
         be.Rw[:] = ocp.Rw
         be.opt[0] = cfg.max_qp_iter
         be.opt[4], be.opt[5] = cfg.prox_x, cfg.prox_u
-        be.opt[3] = cfg.soft_smoothing
         self._warm = False
         self.guarded_count = 0
         self._shift_cache: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
@@ -106,12 +105,11 @@ class RtiSolver:
             be.X[:, yi] += 2 * np.pi * turns
 
     def _solve_guarded(self, be) -> int:
-        """One QP; if the step is wild (roll or pitch moving more than max_step_rad anywhere on
-        the horizon: the linearisation cannot be trusted that far), redo it from the same point
+        """One QP; if the step is wild (attitude moving more than max_step_rad anywhere on the
+        horizon: the linearisation cannot be trusted that far), redo it from the same point
         with 10x the proximal weights (a Levenberg-Marquardt trust region), up to 3 times."""
         cfg = self.ocp.cfg
-        e0 = self.ocp.L.eul.start
-        eul = slice(e0, e0 + 2)  # roll, pitch (yaw may spin freely)
+        eul = self.ocp.L.eul
         saved = (be.X.copy(), be.U.copy(), be.act_u.copy(), be.act_c.copy())
         px, pu = be.opt[4], be.opt[5]
         status = be.solve()

@@ -2,25 +2,22 @@
  * primal-dual active-set (PDAS) QP solver.
  *
  * Compiled at first use with the CasADi-generated `rom_lin` (RK4 step of the ROM and its
- * Jacobians, a separate -O1 unit) and the sizes as macros (NX, NU, NN, NP, NBX, NG); see
- * codegen.py. Python owns every buffer: rti_bind() stores their addresses once, rti_solve()
- * then runs without marshalling.
+ * Jacobians) and the sizes as macros (NX, NU, NN, NP, NBX, NG); see codegen.py. Python owns
+ * every buffer: rti_bind() stores their addresses once, rti_solve() runs without marshalling.
  *
  * QP (absolute form) over x_0..x_N, u_0..u_{N-1}:
  *   min  sum_k 0.5 |x_k - xr_k|^2_Q_k + 0.5 |u_k - ur_k|^2_R_k
- *        + sum_{k>=1} 0.5 Z_j (r_up(c_j(x_k))^2 + r_lo(c_j(x_k))^2)        (soft constraints)
- *        + 0.5 sx |x - x_lin|^2 + 0.5 su |u - u_lin|^2                   (proximal, LM)
+ *        + sum_{k>=1} 0.5 Z_j max(0, c_j(x_k) - uc_kj)^2 + 0.5 Z_j max(0, lc_kj - c_j(x_k))^2
  *   s.t. x_0 = x0,  x_{k+1} = A_k x_k + B_k u_k + b_k,  lbu_k <= u_k <= ubu_k (hard)
- * with c(x) = [x[idxbx]; C x]; r_up = softplus_eps(c - uc), r_lo = softplus_eps(lc - c) are
- * smoothed max(0, violation) residuals, Gauss-Newton linearised at x_lin like the dynamics
- * (so they need no active set and the QP is always feasible). A_k, B_k are the ROM Jacobians
- * at the linearisation point (X, U) and b_k = f(X_k, U_k) - A_k X_k - B_k U_k.
+ * with c(x) = [x[idxbx]; C x] the soft state constraints (quadratic slack penalty: the QP
+ * is always feasible). A_k, B_k are the ROM Jacobians at the linearisation point (X, U) and
+ * b_k = f(X_k, U_k) - A_k X_k - B_k U_k.
  *
- * PDAS (a semi-smooth Newton method) on the input bounds: guess which inputs sit on a bound
- * (warm-started from the previous tick), solve the resulting equality-constrained LQ problem
- * by one Riccati recursion (bound inputs removed), update the guess from the primal values
- * and the bound multipliers, stop when it no longer changes. Each iteration costs one
- * structure-exploiting factorisation, O(N (nx+nu) nx^2), skipping structural zeros.
+ * PDAS (a semi-smooth Newton method): guess which inputs sit on a bound and which soft
+ * constraints are violated (warm-started from the previous tick), solve the resulting
+ * equality-constrained LQ problem by one Riccati recursion (bound inputs removed), update the
+ * guess from the primal values and the bound multipliers, stop when it no longer changes.
+ * Each iteration costs one structure-exploiting factorisation, O(N (nx+nu) nx^2).
  */
 #include <math.h>
 #include <stdlib.h>
@@ -84,8 +81,9 @@ void *rti_create(const int *idxbx, const double *C) {
 }
 
 /* opt[0..5]: max PDAS iterations, Huu regularisation, input hysteresis (fraction of the
- *   range), soft-constraint smoothing width eps (constraint units), proximal weights on the
- *   step in x and in u (Levenberg-Marquardt: they damp the SQP step, not its fixed point)
+ *   range), soft-constraint hysteresis (constraint units), proximal weights on the step in
+ *   x and in u (Levenberg-Marquardt: they damp the SQP step, not its fixed point),
+ *   iterations in which violated-soft-constraint penalties may still be released
  * info[0..9] (out): status (0 converged, 1 iteration cap, 2 factorisation failure,
  *   3 non-finite), iterations, cost, lin time s, qp time s, max defect, max soft violation,
  *   active-set changes in the last iteration, active inputs, lin failures. */
@@ -117,17 +115,7 @@ static double cval(const rti_t *h, int j, const double *x) {
     return v;
 }
 
-/* s = eps * log(1 + exp(a / eps)) (-> max(0, a) as eps -> 0) and ds/da, overflow-safe. */
-static void softplus(double a, double eps, double *s, double *ds) {
-    double z = a / eps;
-    if (z > 30.0) { *s = a; *ds = 1.0; return; }
-    if (z < -30.0) { *s = 0.0; *ds = 0.0; return; }
-    double e = exp(z);
-    *s = eps * log1p(e);
-    *ds = e / (1.0 + e);
-}
-
-/* Add the stage cost (and the soft-constraint penalties) of stage k to the symmetric M
+/* Add the stage cost (and active soft penalties) of stage k to the symmetric matrix M
  * (leading dimension ld, offset off: M[off + i][off + j]) and the vector p. */
 static void stage_state_cost(const rti_t *h, int k, double *M, int ld, int off, double *p) {
     const double *Q = h->Qw + (size_t)k * NX, *xr = h->Xref + (size_t)k * NX;
@@ -138,29 +126,21 @@ static void stage_state_cost(const rti_t *h, int k, double *M, int ld, int off, 
         p[i] -= Q[i] * xr[i] + sx * xl[i];
     }
     if (k == 0) return;
-    /* Soft state constraints as least-squares residuals r = softplus_eps(c - uc) and
-     * softplus_eps(lc - c) (a smoothed max(0, .)), penalised 0.5 Z r^2 and Gauss-Newton
-     * linearised at the linearisation point like the dynamics: no active set, no chattering. */
-    const double eps = h->opt[3];
-    const double *lc = h->lc + (size_t)(k - 1) * NCM, *uc = h->uc + (size_t)(k - 1) * NCM;
+    const double *act = h->act_c + (size_t)(k - 1) * NCM;
     for (int j = 0; j < NC; j++) {
-        double v = cval(h, j, xl), su, du, sl, dl;
-        softplus(v - uc[j], eps, &su, &du);
-        softplus(lc[j] - v, eps, &sl, &dl);
+        if (act[j] == 0.0) continue;
+        double bound = act[j] > 0 ? h->uc[(size_t)(k - 1) * NCM + j] : h->lc[(size_t)(k - 1) * NCM + j];
         double Z = h->Zc[j];
-        double hc = Z * (du * du + dl * dl);
-        double gc = Z * (du * (su - du * v) - dl * (sl + dl * v));
-        if (hc == 0.0 && gc == 0.0) continue;
         if (j < NBX) {
             int i = h->idxbx[j];
-            M[(size_t)(off + i) * ld + off + i] += hc;
-            p[i] += gc;
+            M[(size_t)(off + i) * ld + off + i] += Z;
+            p[i] -= Z * bound;
         } else {
             const double *c = h->C[j - NBX];
             for (int a = 0; a < NX; a++) {
                 if (c[a] == 0.0) continue;
-                for (int bb = 0; bb < NX; bb++) M[(size_t)(off + a) * ld + off + bb] += hc * c[a] * c[bb];
-                p[a] += gc * c[a];
+                for (int bb = 0; bb < NX; bb++) M[(size_t)(off + a) * ld + off + bb] += Z * c[a] * c[bb];
+                p[a] -= Z * bound * c[a];
             }
         }
     }
@@ -342,9 +322,9 @@ static void forward(rti_t *h) {
 }
 
 /* New active sets from the primal iterate and the bound multipliers; returns #changes. */
-static int update_sets(rti_t *h, int *n_active) {
+static int update_sets(rti_t *h, int *n_active, int release) {
     int changes = 0, na = 0;
-    const double tol_u = h->opt[2];
+    const double tol_u = h->opt[2], tol_c = h->opt[3];
     for (int k = 0; k < NN; k++) {
         double lam[NX];
         const double *xn = h->Xn[k + 1];
@@ -372,6 +352,22 @@ static int update_sets(rti_t *h, int *n_active) {
             if (na_ != act[i]) changes++;
             act[i] = na_;
             if (na_ != 0.0) na++;
+        }
+    }
+    for (int k = 1; k <= NN; k++) {
+        double *act = h->act_c + (size_t)(k - 1) * NCM;
+        const double *lc = h->lc + (size_t)(k - 1) * NCM, *uc = h->uc + (size_t)(k - 1) * NCM;
+        for (int j = 0; j < NC; j++) {
+            /* penalise once violated by tol_c; release once inside by tol_c, but only in the
+             * first `release_iters` iterations (later the set only grows: the iteration
+             * terminates, at worst with a penalty that pulls an inside point to its bound) */
+            double v = cval(h, j, h->Xn[k]);
+            double na_ = 0.0;
+            if (v > uc[j] + (act[j] > 0 ? -tol_c : tol_c)) na_ = 1.0;
+            else if (v < lc[j] - (act[j] < 0 ? -tol_c : tol_c)) na_ = -1.0;
+            if (na_ == 0.0 && act[j] != 0.0 && !release) na_ = act[j];
+            if (na_ != act[j]) changes++;
+            act[j] = na_;
         }
     }
     *n_active = na;
@@ -411,7 +407,7 @@ int rti_solve(rti_t *h) {
     for (it = 1; it <= max_iter; it++) {
         if (riccati(h)) { status = 2; break; }
         forward(h);
-        changes = update_sets(h, &n_active);
+        changes = update_sets(h, &n_active, it <= (int)h->opt[6]);
         if (changes == 0) { status = 0; break; }
     }
     if (it > max_iter) it = max_iter;
@@ -455,13 +451,11 @@ int rti_solve(rti_t *h) {
         if (k > 0) {
             const double *lc = h->lc + (size_t)(k - 1) * NCM, *uc = h->uc + (size_t)(k - 1) * NCM;
             for (int j = 0; j < NC; j++) {
-                double v = cval(h, j, xk), e = 0.0, su, sl, d;
+                double v = cval(h, j, xk), e = 0.0;
                 if (v > uc[j]) e = v - uc[j];
                 else if (v < lc[j]) e = lc[j] - v;
                 if (e > max_viol) max_viol = e;
-                softplus(v - uc[j], h->opt[3], &su, &d);
-                softplus(lc[j] - v, h->opt[3], &sl, &d);
-                cost += 0.5 * h->Zc[j] * (su * su + sl * sl);
+                cost += 0.5 * h->Zc[j] * e * e;
             }
         }
     }

@@ -37,7 +37,7 @@ def converge(c, st, eff, ticks):
 
 
 def test_pdas_qp_solution_matches_osqp(ctrl):
-    """One RTI QP (rotor 4 lost, thrust and joint-acceleration bounds active): the Riccati
+    """One RTI QP (rotor 4 lost, thrust and joint-limit constraints active): the Riccati
     active-set solver, run to convergence, gives OSQP's high-accuracy solution."""
     from flightstack.lib.nmpc.osqp_qp import OsqpRti
 
@@ -51,11 +51,10 @@ def test_pdas_qp_solution_matches_osqp(ctrl):
     for name in ("x0", "P", "dt", "Xref", "Uref", "Qw", "Rw", "lbu", "ubu", "lc", "uc", "Zc"):
         getattr(ref, name)[...] = getattr(qp, name)
     ref.X[:], ref.U[:] = X0, U0
-    ref.opt[3] = qp.opt[3]  # the same soft-constraint smoothing, no proximal terms
     assert ref.solve() == 0
     saved = qp.opt.copy()
     try:
-        qp.opt[0], qp.opt[4], qp.opt[5] = 50, 0.0, 0.0  # to convergence, no damping
+        qp.opt[0], qp.opt[4], qp.opt[5], qp.opt[6] = 50, 0.0, 0.0, 50  # exact: no damping
         assert qp.solve() == 0
         info = qp.info_dict()
     finally:
@@ -63,10 +62,10 @@ def test_pdas_qp_solution_matches_osqp(ctrl):
     assert info["n_active"] > 20 and info["iterations"] > 1
     L = ctrl.ocp.L
     assert np.abs(qp.U[:, L.T] - ref.U[:, L.T]).max() < 1e-3  # N
-    assert np.abs(qp.U[:, 4:] - ref.U[:, 4:]).max() < 0.25  # rad/s^2 (weakly penalised: OSQP eps)
+    assert np.abs(qp.U[:, 4:] - ref.U[:, 4:]).max() < 0.1  # rad/s^2 (weakly penalised)
     assert np.abs(qp.X[:, :6] - ref.X[:, :6]).max() < 1e-4  # position, attitude
     assert np.abs(qp.X - ref.X).max() < 5e-3  # joint rates follow the joint accelerations
-    assert info["cost"] == pytest.approx(ref.info_dict()["cost"], rel=1e-5)
+    assert info["cost"] == pytest.approx(ref.info_dict()["cost"], rel=1e-6)
     ctrl.reset()
 
 

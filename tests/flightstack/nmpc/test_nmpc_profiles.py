@@ -58,7 +58,7 @@ def test_agile_tracks_tighter_and_tilts_more(ramp_flights):
     err_a, tilt_a, fl_a, cfg_a = ramp_flights["agile"]
     err_f, tilt_f, _, _ = ramp_flights["fault_tolerant"]
     assert err_a.max() < 0.75 and err_a.max() < 0.7 * err_f.max()
-    assert err_a[-1] < 0.05 and err_f[-1] < 0.1  # both settle on the goal (fault-tolerant slower)
+    assert err_a[-1] < 0.05 and err_f[-1] < 0.05  # both settle on the goal
     assert tilt_a > tilt_f and tilt_f < 10.0
     for p in fl_a.plans:
         assert np.all(p.T >= 0) and np.all(p.T <= cfg_a.limits.thrust_max_N)
