@@ -103,7 +103,11 @@ def compute(rec: FlightRecorder, scn: Scenario, t0_s: float, faults: list[Resolv
         fm.append(e)
     m["faults"] = fm
     after = t >= (faults[0].t_s if faults else 0.0)
-    m["max_tilt_after_fault_deg"] = float(tilt[after].max()) if after.any() else None
+    # Flight attitude after the fault (the criterion), and separately what touching down
+    # does: a robot landing while spinning rolls on its wheels at contact.
+    in_air = X[:, CONTACT] < 0.5
+    m["max_tilt_after_fault_deg"] = float(tilt[after & in_air].max()) if (after & in_air).any() else None
+    m["max_tilt_at_touchdown_deg"] = float(tilt[after & ~in_air].max()) if (after & ~in_air).any() else None
     complete = next((f for f in faults if f.lost_fraction >= 0.999), None)
     if complete is not None:
         m["yaw_rate_5s_after_complete_dps"] = _at(t, yaw_rate, complete.t_s + 5.0)
