@@ -1,5 +1,6 @@
 """NmpcModule: VehicleState + ReferenceTrajectory + FailureDetectorStatus + VehicleStatus ->
-NmpcPlan and JointCommand, at 100 Hz. The maths is flightstack.lib.nmpc.controller."""
+NmpcPlan, at 100 Hz (the mixer turns its joint accelerations into the one JointCommand).
+The maths is flightstack.lib.nmpc.controller."""
 from __future__ import annotations
 
 from dataclasses import replace
@@ -11,7 +12,7 @@ from flightstack.lib.nmpc import config as nmpc_config
 from flightstack.lib.nmpc.controller import NmpcController
 from flightstack.model.m4 import M4Model
 from flightstack.params import ParamStore
-from flightstack.topics import (ActuatorMotors, ArmingState, FailureDetectorStatus, JointCommand, NmpcPlan,
+from flightstack.topics import (ActuatorMotors, ArmingState, FailureDetectorStatus, NmpcPlan,
                                 ReferenceTrajectory, VehicleLandDetected, VehicleState, VehicleStatus)
 
 # M4_NMPC_FAULT -> (fault_info, disturbance observer on top). "effectiveness + observer"
@@ -83,4 +84,3 @@ class NmpcModule:
                                     fd.effectiveness if fd is not None else None, armed, applied, landed)
         self.last_plan = plan
         b.publish(plan)
-        b.publish(JointCommand(now_us, plan.phi_acc, plan.psi_acc))

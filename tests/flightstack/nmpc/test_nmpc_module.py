@@ -1,4 +1,5 @@
-"""NmpcModule on a real Bus, Scheduler and ParamStore: topics in, NmpcPlan + JointCommand out."""
+"""NmpcModule on a real Bus, Scheduler and ParamStore: topics in, NmpcPlan out (the mixer
+is the one writer of JointCommand)."""
 import numpy as np
 import pytest
 
@@ -24,7 +25,7 @@ def setup():
     return bus, params, mod
 
 
-def test_armed_hover_plan_and_joint_command(setup):
+def test_armed_hover_plan_and_no_second_joint_command_writer(setup):
     bus, params, mod = setup
     plans, joints = bus.subscribe(NmpcPlan), bus.subscribe(JointCommand)
     bus.publish(VehicleStatus(0, arming_state=ArmingState.ARMED))
@@ -40,8 +41,7 @@ def test_armed_hover_plan_and_joint_command(setup):
     assert last.status in (0, 1) and last.T.shape == (4,)
     assert last.T.sum() == pytest.approx(NOMINAL.weight_N, rel=0.05)  # hovering
     assert last.t_us.shape == (21,) and last.w_B.shape == (21, 3) and last.T_plan.shape == (20, 4)
-    j = list(joints.drain())
-    assert len(j) == 11 and np.array_equal(j[-1].phi_acc, last.phi_acc)
+    assert len(joints) == 0  # the mixer clamps and publishes the plan's joint accelerations
 
 
 def test_disarmed_is_zero(setup):
@@ -51,7 +51,6 @@ def test_disarmed_is_zero(setup):
     mod.update(200_000)
     p = bus.latest(NmpcPlan)
     assert np.all(p.T == 0) and np.all(p.phi_acc == 0) and np.all(p.psi_acc == 0)
-    assert np.all(bus.latest(JointCommand).phi_acc == 0)
 
 
 def test_failure_detector_effectiveness_reaches_the_plan(setup):
