@@ -5,7 +5,8 @@ landed, each stage held for a third of LNDMC_TRIG_TIME; leaving any stage is imm
 * ground contact: no vertical movement (|v_z| < LNDMC_Z_VEL_MAX), no horizontal movement
   (|v_xy| < LNDMC_XY_VEL_MAX) and either low thrust or a commanded descent that stopped;
 * maybe landed: ground contact (held) and low thrust and not rotating (|w| < LNDMC_ROT_MAX);
-* landed: maybe landed (held). Disarmed is always landed.
+* landed: maybe landed (held). Disarmed is always landed. Once landed, only rising thrust
+  leaves it (ground motion at idle thrust does not).
 """
 from __future__ import annotations
 
@@ -99,6 +100,10 @@ class LandDetector:
         else:
             vertical = horizontal = False
         rotating = inp.w_B is not None and float(np.linalg.norm(inp.w_B)) > p.rot_max_rad_s
+        if self._landed.state and low_thrust:
+            # Landed stays landed until the thrust rises: a robot rocking on its wheels after
+            # touchdown (one rotor dead, legs settling) is not taking off.
+            return LandDetectorOutput(True, True, True)
         hit_ground = inp.descent_commanded and not vertical
         contact = self._contact.update(now_us, not (vertical or horizontal) and (low_thrust or hit_ground))
         maybe = self._maybe.update(now_us, contact and low_thrust and not rotating)

@@ -69,3 +69,16 @@ def test_a_stopped_commanded_descent_is_ground_contact_despite_thrust():
     run(ld, 0.0, 0.1, thrust_total_N=W)
     out, _ = run(ld, 0.1, 1.0, thrust_total_N=0.5 * W, descent_commanded=True)
     assert out.ground_contact and not out.maybe_landed  # maybe landed still needs low thrust
+
+
+def test_rocking_on_the_ground_at_idle_thrust_stays_landed():
+    # After touching down with a rotor dead the robot rocks on its wheels: rates and small
+    # velocities must not read as a take-off (the navigator would hold position and lift off).
+    ld = LandDetector()
+    run(ld, 0.0, 0.1, thrust_total_N=W)
+    out, t = run(ld, 0.1, 3.0)
+    assert out.landed
+    out, t = run(ld, t, 1.0, w_B=np.array([0.6, 0.0, 0.0]), v_N=np.array([0.0, 0.0, 0.6]))
+    assert out.landed
+    out, t = run(ld, t, 0.02, thrust_total_N=0.8 * W)  # only rising thrust leaves landed
+    assert not out.landed
