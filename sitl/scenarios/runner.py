@@ -41,6 +41,7 @@ class Plan:
     goal_N: np.ndarray | None  # landing goal (x, y), if the plan lands
     corner_N: np.ndarray | None = None
     wp_item_seq: tuple[int, ...] = ()  # mission seq of each scored waypoint
+    takeoff_alt_m: float | None = None  # a mission file's own take-off altitude
 
 
 def _item(seq, command, proj: LocalProjection | None = None, p_N=None, alt_rel=0.0, **params) -> MissionItem:
@@ -100,8 +101,13 @@ def build_plan(scn: Scenario, proj: LocalProjection) -> Plan:
         wps = np.array([p for p, it in zip(pts, items) if it.command == MAV_CMD_NAV_WAYPOINT]) if pts else np.zeros((0, 3))
         lands = [it for it in items if it.command == MAV_CMD_NAV_LAND]
         goal = np.array(pts[-1]) if lands and pts else None
+        tko = next((it for it in items if it.command == MAV_CMD_NAV_TAKEOFF), None)
+        tko_alt = None
+        if tko is not None:
+            tko_alt = tko.z if tko.frame in (3, 6) else tko.z - proj.ref_alt_m
+            start = np.array([0.0, 0.0, -tko_alt])
         return Plan(items, np.vstack([start, np.array(pts)]) if pts else start[None, :],
-                    wps.reshape(-1, 3), goal)
+                    wps.reshape(-1, 3), goal, takeoff_alt_m=tko_alt)
     raise ScenarioError(f"{scn.source}: scenario.kind {scn.kind!r} is not flyable")
 
 
@@ -176,11 +182,13 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
             sim.run_for(0.1)
             sim.command(MAV_CMD_NAV_TAKEOFF)
 
+        alt = plan.takeoff_alt_m if plan.takeoff_alt_m is not None else scn.takeoff_alt_m
+
         def airborne_at_alt():
             gt = rec.last_truth
-            return gt is not None and abs(-gt.p_N[2] - scn.takeoff_alt_m) < 0.25 and abs(gt.v_N[2]) < 0.3
+            return gt is not None and abs(-gt.p_N[2] - alt) < 0.25 and abs(gt.v_N[2]) < 0.3
         if not sim.run_until(airborne_at_alt, 30.0):
-            raise RuntimeError(f"take-off to {scn.takeoff_alt_m} m did not complete within 30 s")
+            raise RuntimeError(f"take-off to {alt} m did not complete within 30 s")
         t0_us = sim.now_us
         pending = sorted([(t, f) for t, f in faults if f.at_waypoint is None], key=lambda e: e[0])
         by_wp = {f.at_waypoint: f for _, f in faults if f.at_waypoint is not None}
