@@ -336,7 +336,7 @@ def new_run_dir(root: str, name: str) -> str:
 
 # ---- command line -----------------------------------------------------------------------
 _COLUMNS = (  # header, width, metric key or function, format
-    ("scenario", 20, "scenario", "{}"),
+    ("scenario", 22, "scenario", "{}"),
     ("result", 7, lambda m: "PASS" if m.get("passed") else "FAIL", "{}"),
     ("tilt deg", 9, lambda m: m.get("max_tilt_after_fault_deg") if m.get("faults") else m.get("max_tilt_deg"), "{:.1f}"),
     ("xtrack m", 9, "cross_track_peak_m", "{:.2f}"),
