@@ -133,6 +133,11 @@ class ParamStore:
     def values(self) -> dict[str, float | int]:
         return dict(self._values)
 
+    def non_default(self) -> dict[str, float | int]:
+        """The values that differ from their declared defaults (what is persisted)."""
+        return {n: self._values[n] for n in self._names
+                if self._values[n] != self._decl[n].check(self._decl[n].default)}
+
     # ---- writing ------------------------------------------------------------------------
     def set(self, name: str, value: float, persist: bool = True) -> bool:
         """Set a value; returns True when it changed. Raises ParamError and changes nothing
@@ -164,9 +169,7 @@ class ParamStore:
         fd, tmp = tempfile.mkstemp(dir=d, prefix=".params-", suffix=".json")
         try:
             with os.fdopen(fd, "w") as f:
-                json.dump({n: self._values[n] for n in self._names
-                           if self._values[n] != self._decl[n].check(self._decl[n].default)},
-                          f, indent=1, sort_keys=True)
+                json.dump(self.non_default(), f, indent=1, sort_keys=True)
                 f.flush()
                 os.fsync(f.fileno())
             os.replace(tmp, path)

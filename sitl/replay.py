@@ -141,9 +141,9 @@ def _rescore(folder: str, out_dir: str, report: dict) -> None:
     faults = [M.ResolvedFault(f["t_s"], f["rotor"], f["lost_fraction"]) for f in orig.get("faults", [])]
     rec = report["_recorder"]
     from flightstack.model.m4 import AGILE, FAULT_TOLERANT, NOMINAL
-    lim = AGILE if scn.config == "agile" else FAULT_TOLERANT
+    model = NOMINAL.with_limits(AGILE if scn.config == "agile" else FAULT_TOLERANT)
     m = M.compute(rec, scn, orig.get("t0_s", 0.0), faults, plan.path_N, plan.goal_N, plan.waypoints_N,
-                  lim.thrust_max_N * 4 / NOMINAL.weight_N, plan.corner_N)
+                  M.thrust_to_weight(model), plan.corner_N)
     m["plots"] = render(rec, orig.get("t0_s", 0.0), plan.path_N, faults, out_dir, scn.name + " (replay)")
     with open(os.path.join(out_dir, "metrics.json"), "w") as f:
         json.dump(m, f, indent=1, default=str)

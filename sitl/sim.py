@@ -7,7 +7,6 @@ generators spawned from it in a fixed order.
 """
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -62,8 +61,7 @@ class Simulation:
                               "M4_CONFIG": CONFIGURATIONS.index(opts.config),
                               "SIM_SPEED": opts.speed, **opts.params})
         # What replay must start from: every value that differs from its default.
-        self.start_params = {n: v for n, v in self.params.values().items()
-                             if v != self.params.declaration(n).check(self.params.declaration(n).default)}
+        self.start_params = self.params.non_default()
         self.bus = Bus()
         self.model = model_for(self.params)
         self.projection = LocalProjection()
@@ -83,6 +81,7 @@ class Simulation:
         self.runner = LockstepRunner(self.plant, self.sensors, self.battery, self.bus,
                                      self.stack.scheduler, speed=opts.speed, edge=edge,
                                      truth_state=opts.truth_state)
+        self._fence: tuple[MissionItem, ...] = ()  # the harness's last accepted FENCE plan
         self.journal = None
         if opts.journal_path:
             from sitl.journal import InputJournal
@@ -118,18 +117,20 @@ class Simulation:
                                         **kw))
 
     def upload(self, items: tuple[MissionItem, ...], mission_type: int = 0) -> None:
-        """Validate and publish a mission exactly as the MAVLink upload does."""
+        """Validate and publish a plan exactly as the MAVLink upload does (same validation
+        against the stored fence, same plan id)."""
+        from flightstack.lib.navigator.mission_store import mission_crc
         from flightstack.lib.navigator.validation import validate_mission
-        from flightstack.topics import HomePosition
+        from flightstack.topics import HomePosition, MissionType
 
-        home = self.bus.latest(HomePosition)
-        result, msg = validate_mission(items, mission_type, self.params, home)
+        result, msg = validate_mission(items, mission_type, self.params, self.bus.latest(HomePosition),
+                                       fence=self._fence)
         if result != 0:
             raise ValueError(f"mission refused: {msg}")
-        import zlib
-        mission_id = zlib.crc32(repr([(i.command, i.x, i.y, i.z) for i in items]).encode())
+        if mission_type == MissionType.FENCE:
+            self._fence = tuple(items)
         self.bus.publish(Mission(timestamp_us=self.now_us, mission_type=mission_type,
-                                 items=tuple(items), mission_id=mission_id))
+                                 items=tuple(items), mission_id=mission_crc(items)))
 
     def close(self) -> None:
         if self.journal is not None:

@@ -41,6 +41,11 @@ def point_to_polyline(p: np.ndarray, poly: np.ndarray) -> float:
     return best
 
 
+def thrust_to_weight(model) -> float:
+    from flightstack.model.m4 import N_ROTORS
+    return N_ROTORS * model.limits.thrust_max_N / model.weight_N
+
+
 def turn_floor_m(v_min: float, angle_deg: float, thrust_to_weight: float) -> float:
     """Smallest peak cross-track error a vehicle can have rounding a corner at speed v_min."""
     a_lat = G * math.sqrt(max(thrust_to_weight ** 2 - 1, 1e-9))

@@ -226,7 +226,7 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
         prog.done()
         resolved.sort(key=lambda f: f.t_s)
         m = metrics_mod.compute(rec, scn, t0_us * 1e-6, resolved, plan.path_N, plan.goal_N,
-                                plan.waypoints_N, sim.model.limits.thrust_max_N * 4 / sim.model.weight_N,
+                                plan.waypoints_N, metrics_mod.thrust_to_weight(sim.model),
                                 plan.corner_N)
         m["t0_s"] = t0_us * 1e-6
         m["sim_time_s"] = sim.now_us * 1e-6
