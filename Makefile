@@ -22,7 +22,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -x -p no:cacheprovider
 
 bench: $(STAMP)
-	$(BIN)/m4 bench all --json
+	@$(BIN)/m4 bench all --json
 
 clean:
 	rm -rf $(VENV) runs build *.egg-info
