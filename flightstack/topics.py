@@ -197,7 +197,6 @@ class FailureDetectorStatus:
     motor_failure_mask: int = 0  # bit i = rotor i+1 flagged
     fd_roll: bool = False
     fd_pitch: bool = False
-    motor_stop_mask: int = 0  # injected OFF (PX4 naming)
 
 
 # ---------------------------------------------------------------------------------------

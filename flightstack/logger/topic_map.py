@@ -142,10 +142,10 @@ TOPICS: tuple[LoggedTopic, ...] = (
       "float[3] unallocated_thrust;int8_t[4] actuator_saturation;uint32_t fallback_count;"
       "uint16_t handled_motor_failure_mask;uint32_t rejected_count", _alloc),
     L(t.FailureDetectorStatus, "failure_detector_status",
-      "bool fd_roll;bool fd_pitch;bool fd_motor;uint16_t motor_failure_mask;uint16_t motor_stop_mask;"
+      "bool fd_roll;bool fd_pitch;bool fd_motor;uint16_t motor_failure_mask;"
       "float[4] effectiveness",
       lambda m, c: (m.fd_roll, m.fd_pitch, m.motor_failure_mask != 0, m.motor_failure_mask,
-                    m.motor_stop_mask, *m.effectiveness.tolist())),
+                    *m.effectiveness.tolist())),
     L(t.FailureDetectorStatus, "rotor_effectiveness", _EFF,
       lambda m, c: (*_true_eff(c), *m.effectiveness.tolist())),
     # commander, navigator, power

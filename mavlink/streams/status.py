@@ -43,7 +43,7 @@ def sensor_bits(ctx) -> tuple[int, int, int]:
     if (est is not None and est.attitude_valid) or (est is None and state is not None and state.attitude_valid):
         health |= AHRS
     fd = ctx.latest(FailureDetectorStatus)
-    if fd is None or (fd.motor_failure_mask == 0 and fd.motor_stop_mask == 0):
+    if fd is None or fd.motor_failure_mask == 0:
         health |= MOTORS
     bat = ctx.latest(BatteryStatus)
     if bat is None or bat.remaining > BAT_LOW:

@@ -108,10 +108,9 @@ class Mixer:
         """(eta_alloc, stopped) from the failure detector's view and CA_FAILURE_MODE."""
         n = N_ROTORS
         eta = np.ones(n)
-        stopped = np.zeros(n, dtype=bool)
+        stopped = np.zeros(n, dtype=bool)  # no rotor is switched off by the flight software
         if failure is None:
             return eta, stopped
-        stopped = _bits(failure.motor_stop_mask)
         mode = self.config.failure_mode
         if mode == 1:
             eta[_bits(failure.motor_failure_mask)] = 0.0
@@ -120,7 +119,6 @@ class Mixer:
             if est.shape == (n,) and _finite(est):
                 eta = np.minimum(np.maximum(est, 0.0), 1.0)
                 eta[eta < self.config.eta_min] = 0.0
-        eta[stopped] = 0.0
         return eta, stopped
 
     def step(self, now_us: int, inp: MixerInputs) -> MixerOutputs:

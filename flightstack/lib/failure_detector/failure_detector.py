@@ -17,10 +17,7 @@ from flightstack.lib.failure_detector.attitude_check import AttitudeCheckConfig,
 from flightstack.lib.failure_detector.effectiveness_estimator import EffectivenessEstimator, EstimatorConfig
 from flightstack.lib.failure_detector.isolation import IsolationConfig, IsolationEvent, RotorFailureIsolator
 from flightstack.model.m4 import N_ROTORS, M4Model
-from flightstack.topics import FailureDetectorStatus, FailureInjection, SensorImu, StatusText, VehicleState
-
-FAILURE_UNIT_SYSTEM_MOTOR = 101
-FAILURE_TYPE_OK, FAILURE_TYPE_OFF = 0, 1
+from flightstack.topics import FailureDetectorStatus, SensorImu, StatusText, VehicleState
 
 
 @dataclass(frozen=True)
@@ -39,7 +36,6 @@ class FailureDetectorInputs:
     motor_commands: list[tuple[int, np.ndarray]]  # (timestamp_us, T [4]) since the last tick
     armed: bool
     landed: bool = False
-    injections: list[FailureInjection] = field(default_factory=list)
 
 
 class FailureDetector:
@@ -50,7 +46,6 @@ class FailureDetector:
         self.estimator = EffectivenessEstimator(model, rate_hz, config.estimator)
         self.isolator = RotorFailureIsolator(N_ROTORS, config.isolation)
         self.attitude = AttitudeFailureCheck(config.attitude)
-        self.motor_stop_mask = 0
         self._cmds: deque[tuple[int, np.ndarray]] = deque(maxlen=64)
         self._t_prop_us: int | None = None
         self._t_imu_us: int | None = None
@@ -65,20 +60,6 @@ class FailureDetector:
         self.isolator.config = config.isolation
         self.attitude.config = config.attitude
         self.config = config
-
-    def _apply_injection(self, f: FailureInjection) -> None:
-        if f.unit != FAILURE_UNIT_SYSTEM_MOTOR or f.failure_type not in (FAILURE_TYPE_OK, FAILURE_TYPE_OFF):
-            return
-        if f.instance == 0:
-            bits = (1 << N_ROTORS) - 1
-        elif 1 <= f.instance <= N_ROTORS:
-            bits = 1 << (f.instance - 1)
-        else:
-            return
-        if f.failure_type == FAILURE_TYPE_OFF:
-            self.motor_stop_mask |= bits
-        else:
-            self.motor_stop_mask &= ~bits
 
     def _command_at(self, t_us: int) -> np.ndarray:
         """The command in effect just before t_us (newest with timestamp < t_us)."""
@@ -107,12 +88,9 @@ class FailureDetector:
     def step(self, now_us: int, inp: FailureDetectorInputs) -> tuple[FailureDetectorStatus, list[StatusText]]:
         c = self.config
         texts: list[StatusText] = []
-        for f in inp.injections:
-            self._apply_injection(f)
         if inp.armed != self._was_armed:
             # Effectiveness is only observable in flight: every flight starts from healthy
-            # rotors and re-learns (an injected stop mask persists; a real loss is flagged
-            # again within 0.2 s of take-off).
+            # rotors and re-learns (a real loss is flagged again soon after take-off).
             self.estimator.reset()
             self.isolator.reset()
             self.attitude.reset()
@@ -140,16 +118,14 @@ class FailureDetector:
             else:
                 self.estimator.pause()
         eta = np.clip(self.estimator.eta, 0.0, 1.0)
-        stopped = np.array([(self.motor_stop_mask >> i) & 1 for i in range(N_ROTORS)], dtype=bool)
-        eta[stopped] = 0.0
         events: list[IsolationEvent] = self.isolator.step(now_us, eta, enabled=self.learning and c.act_enabled)
         for e in events:
             texts.append(StatusText(now_us, e.text, e.severity))
-        mask = (self.isolator.mask if c.act_enabled else 0) | self.motor_stop_mask
+        mask = self.isolator.mask if c.act_enabled else 0
         fd_roll = fd_pitch = False
         if st is not None and inp.armed:
             fd_roll, fd_pitch = self.attitude.step(now_us, st.q_NB)
         else:
             self.attitude.reset()
-        status = FailureDetectorStatus(now_us, eta, mask, fd_roll, fd_pitch, self.motor_stop_mask)
+        status = FailureDetectorStatus(now_us, eta, mask, fd_roll, fd_pitch)
         return status, texts

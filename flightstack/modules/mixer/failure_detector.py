@@ -1,4 +1,4 @@
-"""FailureDetectorModule: wires IMU, state, motor commands and injections to the FDI core."""
+"""FailureDetectorModule: wires IMU, state and motor commands to the FDI core (never an injection)."""
 from __future__ import annotations
 
 from flightstack.bus import Bus
@@ -6,7 +6,7 @@ from flightstack.lib.failure_detector.failure_detector import FailureDetector, F
 from flightstack.model.m4 import M4Model
 from flightstack.modules.mixer.config import failure_detector_config
 from flightstack.params import ParamStore
-from flightstack.topics import (ActuatorMotors, ArmingState, FailureInjection, HomePosition, NavigatorStatus,
+from flightstack.topics import (ActuatorMotors, ArmingState, HomePosition, NavigatorStatus,
                                 SensorImu, VehicleLandDetected, VehicleState, VehicleStatus)
 
 GROUND_CLEARANCE_M = 1.0  # below this height in a landing, contact forces may begin
@@ -22,7 +22,6 @@ class FailureDetectorModule:
         self._generation = params.generation
         self._imu = bus.subscribe(SensorImu, maxlen=32)
         self._motors = bus.subscribe(ActuatorMotors, maxlen=32)
-        self._injections = bus.subscribe(FailureInjection, maxlen=16)
 
     def update_params(self) -> None:
         if self.params.generation != self._generation:
@@ -46,8 +45,7 @@ class FailureDetectorModule:
             imu=list(self._imu.drain()), state=st,
             motor_commands=[(m.timestamp_us, m.T) for m in self._motors.drain()],
             armed=vs is not None and vs.arming_state == ArmingState.ARMED,
-            landed=bool(near_ground),
-            injections=list(self._injections.drain()))
+            landed=bool(near_ground))
         status, texts = self.core.step(now_us, inp)
         b.publish(status)
         for t in texts:

@@ -80,32 +80,22 @@ def test_attitude_failure_needs_the_trigger_time():
     assert p and not r
 
 
-def test_injected_motor_off_sets_the_stop_mask():
+def test_an_injected_failure_never_reaches_the_detector():
+    """No oracle: INJECT_FAILURE changes the plant only; the detector must find the loss."""
     bus = Bus()
     params = ParamStore.default()
     fd = FailureDetectorModule(bus, params, NOMINAL)
     bus.publish(VehicleStatus(0, NavState.AUTO_LOITER, ArmingState.ARMED))
     bus.publish(VehicleState(0, 0, np.zeros(3), np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(3)))
     texts = bus.subscribe(StatusText)
-    fd.update(0)
-    assert bus.latest(FailureDetectorStatus).motor_stop_mask == 0
-    bus.publish(FailureInjection(4000, 101, 1, 2))  # SYSTEM_MOTOR OFF, motor 2
-    fd.update(4000)
-    s = bus.latest(FailureDetectorStatus)
-    assert s.motor_stop_mask == 0b0010 and s.motor_failure_mask & 0b0010
-    assert s.effectiveness[1] == 0.0 and s.effectiveness[0] == 1.0
-    bus.publish(FailureInjection(8000, 101, 5, 3, 0.5))  # SLOW: a plant-side loss, not a stop
-    bus.publish(FailureInjection(8000, 0, 1, 0))  # a gyro failure: not ours
-    fd.update(8000)
-    assert bus.latest(FailureDetectorStatus).motor_stop_mask == 0b0010
-    bus.publish(FailureInjection(12000, 101, 1, 0))  # all motors off
-    fd.update(12000)
-    assert bus.latest(FailureDetectorStatus).motor_stop_mask == 0b1111
-    bus.publish(FailureInjection(16000, 101, 0, 0))  # OK, all: restored
-    fd.update(16000)
-    s = bus.latest(FailureDetectorStatus)
-    assert s.motor_stop_mask == 0 and s.motor_failure_mask == 0
-    assert not list(texts.drain())  # nothing learnt, nothing claimed
+    for k, f in enumerate([FailureInjection(4000, 101, 1, 2), FailureInjection(8000, 101, 5, 3, 0.5),
+                           FailureInjection(12000, 101, 1, 0)]):
+        bus.publish(f)
+        fd.update(4000 * (k + 1))
+        s = bus.latest(FailureDetectorStatus)
+        assert s.motor_failure_mask == 0
+        np.testing.assert_array_equal(s.effectiveness, np.ones(4))
+    assert not list(texts.drain())
 
 
 def test_attitude_limits_come_from_parameters():

@@ -144,14 +144,14 @@ def test_joint_accelerations_are_clamped_and_cleaned():
     np.testing.assert_allclose(j.psi_acc, [-50, 49, 0, 0])
 
 
-def test_stopped_motor_is_disarmed_value_and_others_take_over():
+def test_dead_rotor_gets_the_probe_thrust_and_others_take_over():
     tl = Timeline()
     tl.arm()
     tl.bus.publish(_state(tl.now))
     tl.bus.publish(_plan(tl.now))
-    tl.bus.publish(FailureDetectorStatus(tl.now, np.ones(4), 0b0001, False, False, motor_stop_mask=0b0001))
+    tl.bus.publish(FailureDetectorStatus(tl.now, np.array([0.0, 1.0, 1.0, 1.0]), 0b0001, False, False))
     m, s, _ = tl.tick()
-    assert np.isnan(m.control[0]) and m.pwm_us[0] == 900 and m.T[0] == 0
+    assert m.T[0] == pytest.approx(ParamStore.default().get("M4_CA_PROBE_T"))
     assert np.all(m.pwm_us[1:] >= 1000)
     assert s.handled_motor_failure_mask == 0b0001
     # Roll, pitch and collective still met by rotors 2-4 (yaw is not).
