@@ -105,6 +105,7 @@ def compute(rec: FlightRecorder, scn: Scenario, t0_s: float, faults: list[Resolv
                 e["recovery_time_s"] = float(t[win][bad[-1] + 1] - f.t_s)
             else:
                 e["recovery_time_s"] = None
+        e.update(_detection(rec, t0_s, f))
         fm.append(e)
     m["faults"] = fm
     after = t >= (faults[0].t_s if faults else 0.0)
@@ -196,6 +197,30 @@ def compute(rec: FlightRecorder, scn: Scenario, t0_s: float, faults: list[Resolv
     m["mission_complete"] = rec.mission_complete_t is not None
     m["passed"], m["failures"] = judge(m, scn)
     return m
+
+
+def _detection(rec: FlightRecorder, t0_s: float, f: ResolvedFault) -> dict:
+    """How the stack learnt this fault: `detection_s` from the moment the plant lost the
+    thrust (the command's own delay through the commander is not the detector's) until the
+    rotor is flagged with an estimate within 0.15 of the new effectiveness (None: never), and
+    the estimate's error 1 s after that moment."""
+    t_abs, F = rec.fdi.arrays()
+    out = {"detection_s": None, "estimate_err_1s": None}
+    i = f.rotor - 1
+    truth = 1.0 - f.lost_fraction
+    onset = next((tc - t0_s for tc, eff in rec.eff_changes
+                  if tc - t0_s >= f.t_s - 1e-9 and abs(eff[i] - truth) < 1e-6), None)
+    if F.size == 0 or onset is None:
+        return out
+    out["onset_s"] = onset
+    t = t_abs - t0_s
+    known = (t >= onset) & ((F[:, 4].astype(int) >> i) & 1 == 1) & (F[:, i] <= truth + 0.15)
+    if known.any():
+        out["detection_s"] = float(t[np.argmax(known)] - onset)
+    k = np.searchsorted(t, onset + 1.0, side="right") - 1
+    if k >= 0:  # the estimate in force 1 s after the fault
+        out["estimate_err_1s"] = float(abs(F[k, i] - truth))
+    return out
 
 
 def _at(t, y, when):

@@ -39,7 +39,7 @@ class FlightRecorder:
         self.est = Series()  # p(3) v(3) euler(3)
         self.ref = Series()  # p(3) v(3) yaw
         self.motors = Series()
-        self.fdi = Series()  # effectiveness(4), mask
+        self.fdi = Series()  # effectiveness(4), mask: on every change
         self.solve_us: list[int] = []
         self.nmpc_status: list[int] = []
         self.nav_state = Series()
@@ -47,10 +47,13 @@ class FlightRecorder:
         self.mission_complete_t: float | None = None
         self._last_reached = -1
         self.last_truth: GroundTruth | None = None
+        self.eff_changes: list[tuple[float, np.ndarray]] = []  # the plant's effectiveness, on change
 
     def __call__(self, msg) -> None:
         t = type(msg)
         if t is GroundTruth:
+            if self.last_truth is None or np.any(msg.effectiveness != self.last_truth.effectiveness):
+                self.eff_changes.append((msg.timestamp_us * 1e-6, msg.effectiveness.copy()))
             self.last_truth = msg
             if msg.timestamp_us >= self._next_truth:
                 self._next_truth = msg.timestamp_us + self.period_us
@@ -76,9 +79,10 @@ class FlightRecorder:
             if not self.motors.t_s or msg.timestamp_us * 1e-6 - self.motors.t_s[-1] >= self.period_us * 1e-6:
                 self.motors.add(msg.timestamp_us * 1e-6, np.nan_to_num(msg.T))
         elif t is FailureDetectorStatus:
-            if not self.fdi.t_s or msg.timestamp_us * 1e-6 - self.fdi.t_s[-1] >= self.period_us * 1e-6:
-                self.fdi.add(msg.timestamp_us * 1e-6,
-                             np.concatenate([msg.effectiveness, [msg.motor_failure_mask]]))
+            # Every change is kept: detection times are measured to the tick.
+            row = np.concatenate([msg.effectiveness, [msg.motor_failure_mask]])
+            if not self.fdi.rows or np.any(np.abs(row - self.fdi.rows[-1]) > 1e-3):
+                self.fdi.add(msg.timestamp_us * 1e-6, row)
         elif t is VehicleStatus:
             if not self.nav_state.rows or self.nav_state.rows[-1] != (int(msg.nav_state), int(msg.arming_state)):
                 self.nav_state.add(msg.timestamp_us * 1e-6, (int(msg.nav_state), int(msg.arming_state)))

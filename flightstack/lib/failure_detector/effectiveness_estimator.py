@@ -49,6 +49,11 @@ class EstimatorConfig:
     inertia_unc: float = 0.2
     k_moment_unc: float = 0.15  # the rotors' shared reaction-moment coefficient
     mass_model: str = "plant"
+    # IMU white noise (the EKF's EKF2_GYR_NOISE / EKF2_ACC_NOISE) for the raw-sample
+    # covariance, inflated by raw_noise_scale for vibration and unmodelled terms.
+    gyro_noise_rad_s: float = 0.003
+    accel_noise_m_s2: float = 0.03
+    raw_noise_scale: float = 2.0
 
 
 class _Biquad:
@@ -92,6 +97,7 @@ class EffectivenessEstimator:
         self.innovation = np.zeros(6)
         self.nis = 0.0
         self.updates = 0
+        self.raw = None  # (y, Phi, R) of the newest sample, unfiltered
         self._posture_key = None
         self._posture = None
         self._reset_signal()
@@ -104,6 +110,16 @@ class EffectivenessEstimator:
         self._lp_dH = _Biquad(self.config.lpf_hz, fs, 3)
         self._lp_k = _Biquad(self.config.lpf_hz, fs, 3)
         self._prev = None
+        self.raw = None
+
+    def jump(self, i: int, eta_i: float, var: float) -> None:
+        """A sudden change of rotor i found elsewhere: move the estimate there at once and
+        restart the filters, whose memory still holds the healthy rotor."""
+        self.eta[i] = float(np.clip(eta_i, self.config.eta_min, self.config.eta_max))
+        self.P[i, :] = 0.0
+        self.P[:, i] = 0.0
+        self.P[i, i] = var
+        self._reset_signal()
 
     def reset(self, eta: np.ndarray | None = None) -> None:
         """New flight: healthy prior, fresh filters."""
@@ -137,7 +153,7 @@ class EffectivenessEstimator:
         Pi = cross(w, mp.com_B) + cdot
         rel = cross(mp.point_r_B - mp.com_B, rdot - cdot)
         H = mp.inertia_com_B @ w + (mp.point_mass_kg[:, None] * rel).sum(axis=0)
-        return dict(m=mp.mass_kg, f=accel_B, w=w, Pi=Pi, H=H, B_c=B_c)
+        return dict(m=mp.mass_kg, f=accel_B, w=w, Pi=Pi, H=H, B_c=B_c, I=mp.inertia_com_B)
 
     def step(self, dt_s: float, accel_B: np.ndarray, gyro_B: np.ndarray, phi: np.ndarray, psi: np.ndarray,
              phi_rate: np.ndarray) -> np.ndarray:
@@ -158,19 +174,39 @@ class EffectivenessEstimator:
         F = m * (f + (cur["Pi"] - prev["Pi"]) / dt_s + cross(w, Pi))
         dH = (cur["H"] - prev["H"]) / dt_s
         tau = dH + cross(w, H) + self.model.gamma_damping * w
-        y = self._lp_y(np.concatenate([tau, F]))
+        y_raw = np.concatenate([tau, F])
         T_mid = 0.5 * (cur["T"] + prev["T"])
         B_mid = 0.5 * (cur["B_c"] + prev["B_c"])
-        Phi = self._lp_H(B_mid * T_mid[None, :])
-        # Model-uncertainty noise, filtered like the signals it corrupts.
+        Phi_raw = B_mid * T_mid[None, :]
+        # Model-uncertainty noise (rotor lag, inertia, reaction moment).
         dT = (cur["T"] - prev["T"]) / dt_s
-        J = self._lp_J(B_mid * (c.tau_unc * self._alpha_motor_tau * dT)[None, :])
-        dH_f = self._lp_dH(c.inertia_unc * dH)
-        v_k = self._lp_k(c.k_moment_unc * (B_mid[3:6] * (self._spin_k * T_mid)[None, :]).sum(axis=1))
+        J_raw = B_mid * (c.tau_unc * self._alpha_motor_tau * dT)[None, :]
+        dH_raw = c.inertia_unc * dH
+        v_raw = c.k_moment_unc * (B_mid[3:6] * (self._spin_k * T_mid)[None, :]).sum(axis=1)
+        # The unfiltered sample, for the sudden-loss test: its own sensor noise plus the
+        # model terms unfiltered.
+        R_raw = J_raw @ J_raw.T
+        R_raw[0:3, 0:3] += np.diag(dH_raw * dH_raw) + np.outer(v_raw, v_raw)
+        R_raw[np.diag_indices(6)] += self._raw_var(mp_inertia=cur["I"], m=m, dt_s=dt_s)
+        self.raw = (y_raw, Phi_raw, R_raw)
+        # The slow path: everything through the same low-pass filter.
+        y = self._lp_y(y_raw)
+        Phi = self._lp_H(Phi_raw)
+        J = self._lp_J(J_raw)
+        dH_f = self._lp_dH(dH_raw)
+        v_k = self._lp_k(v_raw)
         R = self._R + J @ J.T
         R[0:3, 0:3] += np.diag(dH_f * dH_f) + np.outer(v_k, v_k)
         self._update(dt_s, y, Phi, R)
         return self.eta
+
+    def _raw_var(self, mp_inertia: np.ndarray, m: float, dt_s: float) -> np.ndarray:
+        """Per-sample variance of [tau; F] from IMU white noise: the gyro differenced over dt
+        (torque = I dw/dt), the accelerometer times the mass."""
+        c = self.config
+        tau_sd = np.abs(np.diag(mp_inertia)) * c.gyro_noise_rad_s * math.sqrt(2.0) / dt_s
+        f_sd = np.full(3, m * c.accel_noise_m_s2)
+        return np.concatenate([tau_sd, f_sd]) ** 2 * c.raw_noise_scale ** 2
 
     def _update(self, dt_s: float, y: np.ndarray, Phi: np.ndarray, R: np.ndarray) -> None:
         c = self.config

@@ -16,6 +16,7 @@ import numpy as np
 from flightstack.lib.failure_detector.attitude_check import AttitudeCheckConfig, AttitudeFailureCheck
 from flightstack.lib.failure_detector.effectiveness_estimator import EffectivenessEstimator, EstimatorConfig
 from flightstack.lib.failure_detector.isolation import IsolationConfig, IsolationEvent, RotorFailureIsolator
+from flightstack.lib.failure_detector.sudden_loss import SuddenLoss, SuddenLossConfig, SuddenLossDetector
 from flightstack.model.m4 import N_ROTORS, M4Model
 from flightstack.topics import FailureDetectorStatus, SensorImu, StatusText, VehicleState
 
@@ -25,6 +26,9 @@ class FailureDetectorConfig:
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     isolation: IsolationConfig = field(default_factory=IsolationConfig)
     attitude: AttitudeCheckConfig = field(default_factory=AttitudeCheckConfig)
+    sudden: SuddenLossConfig = field(default_factory=SuddenLossConfig)
+    sudden_enabled: bool = True
+    sudden_var: float = 0.01  # variance given to a rotor's estimate after a sudden loss
     act_enabled: bool = True  # FD_ACT_EN
     min_thrust_to_weight: float = 0.3
 
@@ -46,6 +50,8 @@ class FailureDetector:
         self.estimator = EffectivenessEstimator(model, rate_hz, config.estimator)
         self.isolator = RotorFailureIsolator(N_ROTORS, config.isolation)
         self.attitude = AttitudeFailureCheck(config.attitude)
+        self.sudden = SuddenLossDetector(N_ROTORS, config.sudden)
+        self.last_sudden: SuddenLoss | None = None
         self._cmds: deque[tuple[int, np.ndarray]] = deque(maxlen=64)
         self._t_prop_us: int | None = None
         self._t_imu_us: int | None = None
@@ -58,6 +64,7 @@ class FailureDetector:
             self.estimator = EffectivenessEstimator(self.model, self.rate_hz, config.estimator)
             self.estimator.eta, self.estimator.P = eta, P
         self.isolator.config = config.isolation
+        self.sudden.config = config.sudden
         self.attitude.config = config.attitude
         self.config = config
 
@@ -85,6 +92,19 @@ class FailureDetector:
             self.estimator.propagate_motors(self._command_at(t_us), (t_us - t) * 1e-6)
         self._t_prop_us = t_us
 
+    def _sudden_step(self, t_us: int, eta_before: np.ndarray) -> SuddenLoss | None:
+        """The fast path on this sample's raw residual; a loss moves the estimate at once."""
+        c = self.config
+        raw = self.estimator.raw
+        if not c.sudden_enabled or raw is None:
+            return None
+        y, Phi, R = raw
+        loss = self.sudden.step(t_us * 1e-6, y - Phi @ eta_before, Phi, R)
+        if loss is not None:
+            self.estimator.jump(loss.rotor, eta_before[loss.rotor] - loss.loss, c.sudden_var)
+            self.last_sudden = loss
+        return loss
+
     def step(self, now_us: int, inp: FailureDetectorInputs) -> tuple[FailureDetectorStatus, list[StatusText]]:
         c = self.config
         texts: list[StatusText] = []
@@ -94,12 +114,14 @@ class FailureDetector:
             self.estimator.reset()
             self.isolator.reset()
             self.attitude.reset()
+            self.sudden.reset()
             self._t_prop_us = self._t_imu_us = None
         self._was_armed = inp.armed
         for ts, T in inp.motor_commands:
             T = np.nan_to_num(np.asarray(T, dtype=float), nan=0.0)
             self._cmds.append((int(ts), T))
         st = inp.state
+        sudden: list[SuddenLoss] = []
         for imu in inp.imu:
             ts = int(imu.timestamp_sample_us)
             if self._t_imu_us is not None and ts <= self._t_imu_us:
@@ -114,10 +136,17 @@ class FailureDetector:
             self.learning = bool(inp.armed and not inp.landed and usable and dt < 0.05
                                  and thrust >= c.min_thrust_to_weight * self.model.weight_N)
             if self.learning:
+                eta_before = self.estimator.eta.copy()
                 self.estimator.step(dt, imu.accel_B, imu.gyro_B, st.phi, st.psi, st.phi_rate)
+                loss = self._sudden_step(ts, eta_before)
+                if loss is not None:
+                    sudden.append(loss)
             else:
                 self.estimator.pause()
+                self.sudden.reset()
         eta = np.clip(self.estimator.eta, 0.0, 1.0)
+        for loss in sudden:
+            self.isolator.flag(loss.rotor, now_us)
         events: list[IsolationEvent] = self.isolator.step(now_us, eta, enabled=self.learning and c.act_enabled)
         for e in events:
             texts.append(StatusText(now_us, e.text, e.severity))

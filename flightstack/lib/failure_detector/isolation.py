@@ -55,6 +55,14 @@ class RotorFailureIsolator:
     def mask(self) -> int:
         return int(sum(1 << i for i in range(self.n) if self.flagged[i]))
 
+    def flag(self, i: int, now_us: int) -> None:
+        """Flag rotor i now (a sudden loss proven by the fast path needs no trigger time)."""
+        if not self.flagged[i]:
+            self.flagged[i] = True
+            self.flag_time_us[i] = now_us
+            self._announced_loss[i] = None
+            self._above_since[i] = None
+
     def _settled(self, i: int, now_us: int) -> bool:
         h = self._history[i]
         c = self.config

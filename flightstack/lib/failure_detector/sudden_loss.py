@@ -1,0 +1,105 @@
+"""Sudden rotor loss: a generalised likelihood-ratio test on the unfiltered residual.
+
+The effectiveness estimator low-passes its signals and needs about 0.1 s to be sure of a
+change. A rotor that dies at once leaves a step in the raw residual r = y - Phi eta along
+exactly that rotor's column Phi_i = B_c[:, i] T_i: several N m of torque and T_i of force,
+tens of noise deviations in a single IMU sample. For a change at sample j of the last K, the
+log-likelihood ratio of "rotor i lost a further fraction d" against "nothing changed" is
+
+    g_i(j) = a_i(j)^2 / b_i(j),     d_i(j) = a_i(j) / b_i(j),
+    a_i(j) = sum_{k >= j} Phi_ik' S_k^-1 r_k,     b_i(j) = sum_{k >= j} Phi_ik' S_k^-1 Phi_ik
+
+(S_k the sample's covariance: IMU noise plus model uncertainty). A loss is declared when the
+best g passes `g_min`, its fraction is at least `loss_min`, the same rotor and change point
+hold for `confirm` samples, and rotor i explains the residual: what is left after removing it
+(NIS minus g) stays noise-sized. Anything else — a ground contact, a gust, an unmodelled
+manoeuvre — leaves a residual no single rotor explains, and is not called a loss.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SuddenLossConfig:
+    window: int = 5  # samples searched for the change point (20 ms at 250 Hz)
+    g_min: float = 150.0  # log-likelihood ratio to declare
+    loss_min: float = 0.25  # smallest sudden loss this path declares (fraction of the rotor)
+    explain_max_per_dof: float = 6.0  # NIS left after removing the rotor, per sample and dof
+    confirm: int = 2  # consecutive samples naming the same rotor
+    hold_s: float = 0.25  # after a declaration, that rotor is left to the slow estimator
+    warmup_s: float = 0.2  # learning this long first: the rotor-lag model starts from rest
+
+
+@dataclass(frozen=True)
+class SuddenLoss:
+    rotor: int  # 0-based
+    loss: float  # further fraction lost, relative to the estimate before
+    g: float
+
+
+class SuddenLossDetector:
+    def __init__(self, n_rotors: int = 4, config: SuddenLossConfig = SuddenLossConfig()):
+        self.n = n_rotors
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        self._win: deque = deque(maxlen=self.config.window)
+        self._candidate: tuple[int, int] | None = None  # (rotor, samples agreeing)
+        self._hold_until_s = np.full(self.n, -np.inf)
+        self._t_start_s: float | None = None
+        self.g_last = 0.0
+
+    def step(self, t_s: float, r: np.ndarray, Phi: np.ndarray, S: np.ndarray) -> SuddenLoss | None:
+        """One raw sample: residual r (6), regressor Phi (6 x n), covariance S (6 x 6)."""
+        c = self.config
+        if self._t_start_s is None:
+            self._t_start_s = t_s
+        if t_s - self._t_start_s < c.warmup_s:
+            return None
+        try:
+            L = np.linalg.cholesky(S)
+        except np.linalg.LinAlgError:
+            self.reset()
+            return None
+        # Whitened residual and columns: a = Phi' S^-1 r, b = diag(Phi' S^-1 Phi), nis = r' S^-1 r.
+        rw = np.linalg.solve(L, r)
+        Pw = np.linalg.solve(L, Phi)
+        self._win.append((Pw.T @ rw, np.einsum("ij,ij->j", Pw, Pw), float(rw @ rw)))
+        a = np.zeros(self.n)
+        b = np.zeros(self.n)
+        nis = 0.0
+        best = None
+        # Change points from the newest sample backwards (suffix sums).
+        for k, (ak, bk, nk) in enumerate(reversed(self._win)):
+            a += ak
+            b += bk
+            nis += nk
+            with np.errstate(divide="ignore", invalid="ignore"):
+                g = np.where(b > 1e-9, a * a / b, 0.0)
+                d = np.where(b > 1e-9, -a / b, 0.0)  # a loss makes the residual negative along Phi_i
+            for i in range(self.n):
+                if t_s < self._hold_until_s[i] or d[i] < c.loss_min:
+                    continue
+                left = nis - g[i]
+                if left > c.explain_max_per_dof * 6 * (k + 1):
+                    continue
+                if best is None or g[i] > best.g:
+                    best = SuddenLoss(i, float(d[i]), float(g[i]))
+        self.g_last = 0.0 if best is None else best.g
+        if best is None or best.g < c.g_min:
+            self._candidate = None
+            return None
+        rotor, count = self._candidate if self._candidate is not None else (best.rotor, 0)
+        count = count + 1 if rotor == best.rotor else 1
+        self._candidate = (best.rotor, count)
+        if count < c.confirm:
+            return None
+        self._hold_until_s[best.rotor] = t_s + c.hold_s
+        self._win.clear()  # its residuals were taken against the old estimate
+        self._candidate = None
+        return best
