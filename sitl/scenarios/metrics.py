@@ -113,6 +113,9 @@ def compute(rec: FlightRecorder, scn: Scenario, t0_s: float, faults: list[Resolv
     # does: a robot landing while spinning rolls on its wheels at contact.
     in_air = X[:, CONTACT] < 0.5
     m["max_tilt_after_fault_deg"] = float(tilt[after & in_air].max()) if (after & in_air).any() else None
+    rate = np.degrees(np.linalg.norm(X[:, W], axis=1))
+    m["max_body_rate_dps"] = float(rate[flying & in_air].max()) if (flying & in_air).any() else None
+    m["max_body_rate_after_fault_dps"] = float(rate[after & in_air].max()) if (after & in_air).any() else None
     m["max_tilt_at_touchdown_deg"] = float(tilt[after & ~in_air].max()) if (after & ~in_air).any() else None
     complete = next((f for f in faults if f.lost_fraction >= 0.999), None)
     if complete is not None:
@@ -229,41 +232,64 @@ def _at(t, y, when):
     return float(y[int(np.argmin(np.abs(t - when)))])
 
 
-def judge(m: dict, scn: Scenario) -> tuple[bool, list[str]]:
+def judge(m: dict, scn: Scenario) -> tuple[bool | None, list[str]]:
+    """(passed, failures). Each criterion applies only where it means something (the yaw
+    recovery after a complete loss needs a complete loss); `m["checked"]` names those that
+    applied, `m["not_applicable"]` those that did not. Nothing applied: passed is None."""
     c = scn.criteria
     fails: list[str] = []
+    checked: list[str] = []
+    skipped: list[str] = []
 
-    def check(ok, text):
+    def check(ok, text, name):
+        checked.append(name)
         if not ok:
             fails.append(text)
 
-    def le(key, limit, label):
+    def le(key, limit, label, name):
         v = m.get(key)
-        check(v is not None and v <= limit, f"{label} {v if v is None else round(v, 3)} > {limit}")
+        check(v is not None and v <= limit, f"{label} {v if v is None else round(v, 3)} > {limit}", name)
 
+    complete_loss = any(f.get("lost_fraction", 0.0) >= 0.999 for f in m.get("faults", []))
     if c.no_crash:
-        check(not m.get("crashed", True), "crashed")
+        check(not m.get("crashed", True), "crashed", "no_crash")
     if c.max_tilt_after_fault_deg is not None:
-        le("max_tilt_after_fault_deg" if scn.faults else "max_tilt_deg", c.max_tilt_after_fault_deg, "roll/pitch deg")
+        le("max_tilt_after_fault_deg" if scn.faults else "max_tilt_deg", c.max_tilt_after_fault_deg, "roll/pitch deg",
+           "max_tilt_after_fault_deg")
+    if c.max_body_rate_dps is not None:
+        le("max_body_rate_after_fault_dps" if scn.faults else "max_body_rate_dps", c.max_body_rate_dps,
+           "body rate deg/s", "max_body_rate_dps")
     if c.max_pos_err_m is not None:
-        le("max_pos_err_m", c.max_pos_err_m, "position error m")
+        le("max_pos_err_m", c.max_pos_err_m, "position error m", "max_pos_err_m")
     if c.max_alt_err_m is not None:
-        le("max_alt_err_after_fault_m", c.max_alt_err_m, "altitude error m")
+        le("max_alt_err_after_fault_m", c.max_alt_err_m, "altitude error m", "max_alt_err_m")
     if c.yaw_rate_recover_within_s is not None:
-        v = m.get("yaw_rate_recovery_s")
-        check(v is not None and v <= c.yaw_rate_recover_within_s,
-              f"yaw rate not under {c.yaw_rate_recover_dps} deg/s within {c.yaw_rate_recover_within_s} s (took {v})")
+        if complete_loss:
+            v = m.get("yaw_rate_recovery_s")
+            check(v is not None and v <= c.yaw_rate_recover_within_s,
+                  f"yaw rate not under {c.yaw_rate_recover_dps} deg/s within {c.yaw_rate_recover_within_s} s "
+                  f"of the complete loss (took {v})", "yaw_rate_recover_within_s")
+        else:
+            skipped.append("yaw_rate_recover_within_s")  # no complete loss to recover from
     if c.waypoint_tol_m is not None:
         errs = m.get("waypoint_errors_m") or [math.inf]
-        check(max(errs) <= c.waypoint_tol_m, f"waypoint miss {max(errs):.3f} m > {c.waypoint_tol_m}")
+        check(max(errs) <= c.waypoint_tol_m, f"waypoint miss {max(errs):.3f} m > {c.waypoint_tol_m}", "waypoint_tol_m")
     if c.land_tol_m is not None:
-        le("final_pos_err_m", c.land_tol_m, "landing error m")
-        check(bool(m.get("landed")), "did not land")
+        if "final_pos_err_m" in m:
+            le("final_pos_err_m", c.land_tol_m, "landing error m", "land_tol_m")
+            check(bool(m.get("landed")), "did not land", "land_tol_m")
+        else:
+            skipped.append("land_tol_m")  # the flight does not aim to land
     if c.max_cross_track_m is not None:
-        le("turn_peak_cross_track_m", c.max_cross_track_m, "turn peak cross-track m")
+        le("turn_peak_cross_track_m", c.max_cross_track_m, "turn peak cross-track m", "max_cross_track_m")
     if c.min_speed_in_turn_m_s is not None:
         v = m.get("turn_min_speed_m_s")
-        check(v is not None and v >= c.min_speed_in_turn_m_s, f"turn min speed {v} < {c.min_speed_in_turn_m_s}")
+        check(v is not None and v >= c.min_speed_in_turn_m_s, f"turn min speed {v} < {c.min_speed_in_turn_m_s}",
+              "min_speed_in_turn_m_s")
     if c.max_yaw_err_deg is not None:
-        le("turn_max_yaw_err_deg", c.max_yaw_err_deg, "yaw error deg")
+        le("turn_max_yaw_err_deg", c.max_yaw_err_deg, "yaw error deg", "max_yaw_err_deg")
+    m["checked"] = sorted(set(checked))
+    m["not_applicable"] = skipped
+    if not checked:
+        return None, []
     return not fails, fails

@@ -22,6 +22,7 @@ from sitl.scenarios.recorder import FlightRecorder
 from sitl.scenarios.schema import Scenario, ScenarioError, apply_overrides, load, parse_set_args
 
 MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_NAV_LAND = 21
 MAV_CMD_NAV_TAKEOFF = 22
 MAV_CMD_DO_CHANGE_SPEED = 178
@@ -101,6 +102,8 @@ def build_plan(scn: Scenario, proj: LocalProjection) -> Plan:
         wps = np.array([p for p, it in zip(pts, items) if it.command == MAV_CMD_NAV_WAYPOINT]) if pts else np.zeros((0, 3))
         lands = [it for it in items if it.command == MAV_CMD_NAV_LAND]
         goal = np.array(pts[-1]) if lands and pts else None
+        if items and items[-1].command == MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            goal = np.zeros(3)  # RTL lands at home, where it armed
         tko = next((it for it in items if it.command == MAV_CMD_NAV_TAKEOFF), None)
         tko_alt = None
         if tko is not None:
@@ -337,18 +340,26 @@ def new_run_dir(root: str, name: str) -> str:
 # ---- command line -----------------------------------------------------------------------
 _COLUMNS = (  # header, width, metric key or function, format
     ("scenario", 22, "scenario", "{}"),
-    ("result", 7, lambda m: "PASS" if m.get("passed") else "FAIL", "{}"),
+    ("result", 10, lambda m: {True: "PASS", False: "FAIL"}.get(m.get("passed"), "UNCHECKED"), "{}"),
     ("tilt deg", 9, lambda m: m.get("max_tilt_after_fault_deg") if m.get("faults") else m.get("max_tilt_deg"), "{:.1f}"),
     ("xtrack m", 9, "cross_track_peak_m", "{:.2f}"),
     ("wp m", 6, lambda m: max(m["waypoint_errors_m"]) if m.get("waypoint_errors_m") else None, "{:.2f}"),
     ("land m", 7, "final_pos_err_m", "{:.2f}"),
     ("yaw-rec s", 10, "yaw_rate_recovery_s", "{:.2f}"),
+    ("detect ms", 10, lambda m: _detections_ms(m.get("faults") or []), "{}"),
     ("turn v_min", 11, "turn_min_speed_m_s", "{:.1f}"),
     ("nmpc ms med/p99", 16, lambda m: (m.get("nmpc_solve_ms") or {}).get("median") and
      "{:.2f}/{:.2f}".format(m["nmpc_solve_ms"]["median"], m["nmpc_solve_ms"]["p99"]), "{}"),
     ("ekf pos m", 10, lambda m: (m.get("estimator") or {}).get("pos_rms_m"), "{:.3f}"),
     ("rtf", 5, "rtf", "{:.1f}"),
 )
+
+
+def _detections_ms(faults: list[dict]) -> str | None:
+    """Each fault's detection time in ms ('-' never detected), e.g. '8/130/6'."""
+    if not faults:
+        return None
+    return "/".join("-" if f.get("detection_s") is None else f"{1000 * f['detection_s']:.0f}" for f in faults)
 
 
 def summary_header() -> str:
@@ -419,6 +430,12 @@ def run_case(overrides: dict, seed: int) -> dict:
             } | {"failures": "; ".join(m.get("failures", []))}
 
 
+# What a user expects of any flight when they gave no criteria: it did not crash, it stayed
+# upright and did not tumble (after a fault, if there was one), and it landed where it aimed.
+FLY_DEFAULT_CRITERIA = {"no_crash": True, "max_tilt_after_fault_deg": 20.0, "max_body_rate_dps": 200.0,
+                        "land_tol_m": 1.0}
+
+
 def fly_mission(mission: str, faults: list[str], speed: float, articulation: str | None, seed: int | None,
                 params: dict, out_root: str, truth_state: bool, json_out: bool) -> int:
     """`m4 fly MISSION`: a mission file flown to its end, faults as ROTOR@TIME[:FRACTION]."""
@@ -436,7 +453,7 @@ def fly_mission(mission: str, faults: list[str], speed: float, articulation: str
                          "articulation": articulation or "full", "seed": seed or 0,
                          "truth_state": truth_state},
             "mission": {"file": os.path.abspath(mission)}, "fault": fl,
-            "params": params, "pass": {"no_crash": True}}
+            "params": params, "pass": FLY_DEFAULT_CRITERIA}
     scn = parse(data, f"m4 fly {mission}")
     out_dir = new_run_dir(out_root, name)
     m = run_scenario(scn, out_dir=out_dir, progress=not json_out)
@@ -446,5 +463,8 @@ def fly_mission(mission: str, faults: list[str], speed: float, articulation: str
     else:
         print(summary_header())
         print(_summary_row(m))
+        for why in m.get("failures", []):
+            print(f"    fail: {why}")
+        print("  checked: " + (", ".join(m.get("checked", [])) or "nothing"))
         print(f"  run folder: {out_dir}")
-    return 0 if m.get("passed") else 1
+    return 0 if m.get("passed") is not False else 1

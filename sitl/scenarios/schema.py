@@ -68,6 +68,7 @@ class Criteria:
     max_cross_track_m: float | None = None
     min_speed_in_turn_m_s: float | None = None
     max_yaw_err_deg: float | None = None
+    max_body_rate_dps: float | None = None  # |body rate| after the first fault (whole flight if none)
     no_crash: bool = True
 
 
