@@ -63,10 +63,10 @@ def test_profile_estimate_within_0_1_one_second_after_each_step(thesis_profile, 
     np.testing.assert_allclose(s.effectiveness[:3], 1.0, atol=0.1)
 
 
-def test_profile_complete_loss_is_seen_within_0_2_s(thesis_profile):
+def test_profile_complete_loss_is_seen_within_50_ms(thesis_profile):
     rig = thesis_profile
     below = [s.timestamp_us * 1e-6 for s in rig.fd_log if s.timestamp_us >= 5.0e6 and s.effectiveness[3] < 0.15]
-    assert below and below[0] - 5.0 <= 0.2
+    assert below and below[0] - 5.0 <= 0.05
 
 
 def test_profile_operator_messages_name_the_loss(thesis_profile):
@@ -93,7 +93,7 @@ def test_profile_allocation_with_the_estimate_keeps_the_attitude(thesis_profile)
 
 
 @pytest.mark.parametrize("fd_model", [NOMINAL, "mismatched"], ids=["matched", "mismatched"])
-def test_complete_loss_from_healthy_is_flagged_within_0_2_s(fd_model):
+def test_complete_loss_from_healthy_is_flagged_within_50_ms(fd_model):
     rig = Rig(seed=4, fd_model=MISMATCHED if fd_model == "mismatched" else fd_model)
     try:
         rig.run(1.0)
@@ -103,7 +103,7 @@ def test_complete_loss_from_healthy_is_flagged_within_0_2_s(fd_model):
         rig.close()
     assert not rig.any_flag(before_s=1.0)
     t_flag = rig.first_flag_time(1, after_s=1.0)
-    assert t_flag is not None and t_flag - 1.0 <= 0.2
+    assert t_flag is not None and t_flag - 1.0 <= 0.05
     assert all(s.motor_failure_mask in (0, 0b0010) for s in rig.fd_log)
     msgs = [_loss(t.text) for t in rig.texts]
     assert msgs and msgs[0][0] == 2 and msgs[0][1] >= 90
@@ -173,3 +173,38 @@ def test_estimate_in_allocation_beats_ignoring_it(thesis_profile):
     assert ignoring > 2 * with_estimate, (with_estimate, ignoring)
     # Ignoring it, the detector still sees the fault (it does not depend on the allocation).
     assert rig.first_flag_time(3, after_s=1.0) - 1.0 <= 0.5
+
+
+def _sudden_loss(rotor: int, lost: float, seed: int) -> Rig:
+    rig = Rig(seed=seed)
+    try:
+        rig.run(1.0)
+        eff = np.ones(4)
+        eff[rotor] = 1.0 - lost
+        rig.set_effectiveness(eff)
+        rig.run(1.05)
+    finally:
+        rig.close()
+    return rig
+
+
+@pytest.mark.parametrize("rotor", [0, 1, 2, 3])
+def test_sudden_complete_loss_of_any_rotor_is_flagged_within_50_ms(rotor):
+    """Detected from the IMU alone (the fast residual test), never told."""
+    rig = _sudden_loss(rotor, 1.0, seed=20 + rotor)
+    t_flag = rig.first_flag_time(rotor, after_s=1.0)
+    assert not rig.any_flag(before_s=1.0)
+    assert t_flag is not None and t_flag - 1.0 <= 0.05
+    assert all(s.motor_failure_mask in (0, 1 << rotor) for s in rig.fd_log)
+    assert rig.fd_at(t_flag).effectiveness[rotor] < 0.15  # the estimate moved with the flag
+    assert abs(rig.fd_at(2.0).effectiveness[rotor]) < 0.05
+
+
+@pytest.mark.parametrize("rotor, lost", [(0, 0.33), (2, 0.33), (1, 0.66), (3, 0.66)])
+def test_sudden_partial_loss_is_flagged_within_0_3_s_and_estimated_within_0_05(rotor, lost):
+    rig = _sudden_loss(rotor, lost, seed=30 + rotor)
+    t_flag = rig.first_flag_time(rotor, after_s=1.0)
+    assert not rig.any_flag(before_s=1.0)
+    assert t_flag is not None and t_flag - 1.0 <= 0.3
+    assert all(s.motor_failure_mask in (0, 1 << rotor) for s in rig.fd_log)
+    assert abs(rig.fd_at(2.0).effectiveness[rotor] - (1.0 - lost)) < 0.05
