@@ -108,6 +108,7 @@ def compute(rec: FlightRecorder, scn: Scenario, t0_s: float, faults: list[Resolv
         e.update(_detection(rec, t0_s, f))
         fm.append(e)
     m["faults"] = fm
+    m["false_alarms"] = _false_alarms(rec, t0_s)
     after = t >= (faults[0].t_s if faults else 0.0)
     # Flight attitude after the fault (the criterion), and separately what touching down
     # does: a robot landing while spinning rolls on its wheels at contact.
@@ -226,6 +227,22 @@ def _detection(rec: FlightRecorder, t0_s: float, f: ResolvedFault) -> dict:
     return out
 
 
+def _false_alarms(rec: FlightRecorder, t0_s: float) -> list[dict]:
+    """Every time (scenario time) a rotor was flagged failed while the plant still had all of it."""
+    t_abs, F = rec.fdi.arrays()
+    out = []
+    prev = 0
+    for t, row in zip(t_abs, F):
+        mask = int(row[4])
+        for i in range(4):
+            if (mask >> i) & 1 and not (prev >> i) & 1:
+                eff = next((e for tc, e in reversed(rec.eff_changes) if tc <= t), None)
+                if eff is None or eff[i] >= 1.0:
+                    out.append({"t_s": float(t - t0_s), "rotor": i + 1})
+        prev = mask
+    return out
+
+
 def _at(t, y, when):
     if when > t[-1]:
         return None
@@ -253,6 +270,10 @@ def judge(m: dict, scn: Scenario) -> tuple[bool | None, list[str]]:
     complete_loss = any(f.get("lost_fraction", 0.0) >= 0.999 for f in m.get("faults", []))
     if c.no_crash:
         check(not m.get("crashed", True), "crashed", "no_crash")
+    if c.no_false_alarm and "false_alarms" in m:
+        fa = m["false_alarms"]
+        check(not fa, f"false alarm: rotor {fa[0]['rotor']} flagged at {fa[0]['t_s']:.2f} s with the rotor intact"
+              if fa else "", "no_false_alarm")
     if c.max_tilt_after_fault_deg is not None:
         le("max_tilt_after_fault_deg" if scn.faults else "max_tilt_deg", c.max_tilt_after_fault_deg, "roll/pitch deg",
            "max_tilt_after_fault_deg")

@@ -70,6 +70,7 @@ class Criteria:
     max_yaw_err_deg: float | None = None
     max_body_rate_dps: float | None = None  # |body rate| after the first fault (whole flight if none)
     no_crash: bool = True
+    no_false_alarm: bool = True  # no rotor flagged failed before the plant lost any of it
 
 
 @dataclass(frozen=True)
@@ -258,7 +259,7 @@ def parse(data: dict[str, Any], src: str = "<inline>") -> Scenario:
     _check_keys(src, "pass", crit, allowed)
     ckw = {}
     for k, v in crit.items():
-        ckw[k] = bool(v) if k == "no_crash" else _num(src, f"pass.{k}", v, 0, 1e6)
+        ckw[k] = bool(v) if k in ("no_crash", "no_false_alarm") else _num(src, f"pass.{k}", v, 0, 1e6)
     kw["criteria"] = Criteria(**ckw)
 
     scn = Scenario(**kw)

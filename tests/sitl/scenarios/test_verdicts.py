@@ -49,3 +49,12 @@ def test_fly_defaults_catch_a_tumbling_flight_and_a_missed_landing():
     m2 = {"crashed": False, "max_tilt_after_fault_deg": 5.0, "max_body_rate_after_fault_dps": 80.0, "faults": []}
     assert judge(m2, scn) == (True, [])
     assert "land_tol_m" in m2["not_applicable"]
+
+
+def test_a_flag_on_an_intact_rotor_fails_the_flight():
+    scn = _scn({"no_crash": True})
+    m = {"crashed": False, "faults": [], "false_alarms": [{"t_s": 3.2, "rotor": 2}]}
+    passed, fails = judge(m, scn)
+    assert passed is False and fails == ["false alarm: rotor 2 flagged at 3.20 s with the rotor intact"]
+    m["false_alarms"] = []
+    assert judge(m, scn) == (True, [])
