@@ -74,6 +74,7 @@ PARAM_MODULES = (
     "flightstack.modules.mixer.params",
     "flightstack.modules.commander.params",
     "flightstack.modules.navigator.params",
+    "flightstack.modules.envelope.params",
 )
 
 

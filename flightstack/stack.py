@@ -31,6 +31,7 @@ class FlightStack:
                  truth_state: bool = False, storage_dir: str | None = None, profile: bool = False):
         # Imported here so a missing optional dependency names the module that needs it.
         from flightstack.modules.commander.module import CommanderModule
+        from flightstack.modules.envelope.module import EnvelopeModule
         from flightstack.modules.estimator.module import EstimatorModule
         from flightstack.modules.mixer.module import FailureDetectorModule, MixerModule
         from flightstack.modules.navigator.module import NavigatorModule
@@ -44,6 +45,7 @@ class FlightStack:
         if not truth_state:
             self.estimator = add(EstimatorModule(bus, params, self.model))
         self.failure_detector = add(FailureDetectorModule(bus, params, self.model))
+        self.envelope = add(EnvelopeModule(bus, params, self.model, articulation=articulation_of(params)))
         self.commander = add(CommanderModule(bus, params, self.model))
         self.navigator = add(NavigatorModule(bus, params, self.model, storage_dir=storage_dir))
         self.nmpc = add(NmpcModule(bus, params, self.model, articulation=articulation_of(params)))

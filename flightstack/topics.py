@@ -199,6 +199,30 @@ class FailureDetectorStatus:
     fd_pitch: bool = False
 
 
+
+@dataclass(frozen=True)
+class FlightEnvelope:
+    """What the vehicle can still do with its rotors as estimated (published on change).
+
+    thrust_ratio: upward force the rotors can hold with every torque balanced / weight (0: no
+    static hover exists). The limits cap what the navigator asks once `degraded`."""
+
+    timestamp_us: int
+    thrust_ratio: float = 0.0
+    climb_max_m_s: float = 0.0
+    speed_max_m_s: float = 0.0
+    acc_hor_max_m_s2: float = 0.0
+    tilt_max_rad: float = 0.0
+    effectiveness: np.ndarray = field(default_factory=lambda: np.ones(4))  # the estimate it is for
+
+    @property
+    def degraded(self) -> bool:
+        return bool(np.any(np.asarray(self.effectiveness) < 1.0))
+
+    @property
+    def margin(self) -> float:
+        return self.thrust_ratio - 1.0
+
 # ---------------------------------------------------------------------------------------
 # Commander, navigator, external commands
 # ---------------------------------------------------------------------------------------

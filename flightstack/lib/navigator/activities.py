@@ -13,6 +13,7 @@ from flightstack.lib.navigator.refs import (BrakeRef, DescentRef, HoldRef, RefSo
                                             plan)
 from flightstack.lib.rotation import wrap_pi
 from flightstack.lib.trajectory.profile import TrajectoryLimits
+from flightstack.model.m4 import G
 from flightstack.topics import HomePosition, ManualControl, OffboardSetpoint, SetpointType
 
 BRAKE_MIN_SPEED = 0.3
@@ -47,6 +48,18 @@ class NavigatorParams:
     collocation: bool = False
     collocation_s: float = 1.0
     lag_max: float = 3.0
+    rtl_climb: bool = True  # False: the envelope leaves no margin to climb, RTL returns level
+
+    def capped(self, env) -> "NavigatorParams":
+        """These limits inside a degraded FlightEnvelope (None or healthy: unchanged)."""
+        if env is None or not env.degraded:
+            return self
+        lim = self.limits
+        acc = max(env.acc_hor_max_m_s2, 0.3)
+        lim = replace(lim, speed_max=max(env.speed_max_m_s, 0.5), acc_hor=min(lim.acc_hor, acc),
+                      acc_lat=min(lim.acc_lat, acc), v_up=min(lim.v_up, max(env.climb_max_m_s, 0.3)),
+                      acc_up=min(lim.acc_up, max(0.5 * G * env.margin, 0.3)))
+        return replace(self, limits=lim, rtl_climb=env.climb_max_m_s > 0.05)
 
     @classmethod
     def from_store(cls, store, model=None) -> "NavigatorParams":
@@ -249,7 +262,7 @@ class Rtl(Activity):
             dist = float(np.hypot(*(ctx.p[:2] - home[:2])))
             h_cone = dist / math.tan(math.radians(p.rtl_cone_ang))
             h_ret = max(min(h_ret, h_cone), min(p.rtl_descend_alt, h_ret))
-        h_ret = max(h_ret, ctx.height)
+        h_ret = max(h_ret, ctx.height) if p.rtl_climb else ctx.height
         h_desc = min(p.rtl_descend_alt, h_ret)
         z_ret, z_desc = home[2] - h_ret, home[2] - h_desc
         pts = [ctx.p.copy(), [ctx.p[0], ctx.p[1], z_ret], [home[0], home[1], z_ret], [home[0], home[1], z_desc]]

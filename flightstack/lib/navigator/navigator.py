@@ -21,7 +21,7 @@ from flightstack.lib.navigator.mission_store import MissionStore
 from flightstack.lib.navigator.refs import IdleRef
 from flightstack.lib.rotation import quat_to_euler, wrap_pi
 from flightstack.lib.trajectory.collocation import collocate
-from flightstack.topics import (ArmingState, HomePosition, ManualControl, Mission, MissionResult,
+from flightstack.topics import (ArmingState, FlightEnvelope, HomePosition, ManualControl, Mission, MissionResult,
                                 MissionType, NavigatorCommand, NavigatorStatus, NavState,
                                 OffboardSetpoint, ReferenceTrajectory, SetpointType, VehicleCommand,
                                 VehicleLandDetected, VehicleState, VehicleStatus)
@@ -40,6 +40,7 @@ class NavigatorInputs:
     missions: tuple[Mission, ...] = ()
     manual: ManualControl | None = None
     offboard: OffboardSetpoint | None = None
+    envelope: FlightEnvelope | None = None
 
 
 @dataclass
@@ -54,7 +55,9 @@ class NavigatorOutputs:
 class Navigator:
     def __init__(self, params: NavigatorParams | None = None, origin: LocalProjection | None = None,
                  store: MissionStore | None = None):
-        self.p = params or NavigatorParams()
+        self.p = self._base = params or NavigatorParams()
+        self._envelope: FlightEnvelope | None = None
+        self._envelope_key: tuple | None = None  # None: healthy, the configured limits apply
         self.origin = origin or LocalProjection()
         self.store = store or MissionStore()
         self.runner = MissionRunner(self.store.get(MissionType.MISSION))
@@ -71,7 +74,17 @@ class Navigator:
         self._idle = IdleRef(np.zeros(3))
 
     def set_params(self, params: NavigatorParams) -> None:
-        self.p = params
+        self._base = params
+        self.p = params.capped(self._envelope)
+
+    def _apply_envelope(self, env: FlightEnvelope | None) -> bool:
+        """Cap the limits by a changed envelope; True when the flown plan must be remade."""
+        key = tuple(np.asarray(env.effectiveness).tolist()) if env is not None and env.degraded else None
+        if key == self._envelope_key:
+            return False
+        self._envelope, self._envelope_key = env, key
+        self.p = self._base.capped(env)
+        return True
 
     # ---- helpers ------------------------------------------------------------------------
     def _context(self, now_us, st: VehicleState, land, home, armed) -> NavContext:
@@ -141,6 +154,7 @@ class Navigator:
             out.status = self._nav_status(now_us, mode)
             self._mission_result(now_us, out)
             return out
+        replan = self._apply_envelope(inp.envelope) and armed
         ctx = self._context(now_us, st, inp.land, inp.home, armed)
         reposition = self._commands(ctx, inp.commands, mode, out)
         if self._armed and not armed and self.runner.was_active:
@@ -150,7 +164,8 @@ class Navigator:
         # restarts it: the vehicle stops instead of flying on.
         fs_started = failsafe and not self._failsafe
         self._failsafe = failsafe
-        if mode != self._mode or armed != self._armed or self.activity is None or mode_changed or fs_started:
+        if mode != self._mode or armed != self._armed or self.activity is None or mode_changed or fs_started \
+                or replan:
             if isinstance(self.activity, MissionActivity) and mode != NavState.AUTO_MISSION \
                     and self.runner.state == mav.MISSION_STATE_ACTIVE:
                 self.runner.state = mav.MISSION_STATE_PAUSED

@@ -33,6 +33,7 @@ class TrajectoryLimits:
     acc_up: float = 4.0  # MPC_ACC_UP_MAX
     acc_down: float = 3.0  # MPC_ACC_DOWN_MAX
     acc_lat: float = 3.0  # lateral acceleration through corners
+    speed_max: float = math.inf  # hard cap on every leg's speed (the remaining envelope)
 
 
 def leg_limits(u: np.ndarray, lim: TrajectoryLimits, cruise: float) -> tuple[float, float]:
@@ -55,7 +56,7 @@ class TimedPath:
         self.path, self.limits = path, limits
         n_legs = max(1, len(path.points) - 1)
         speeds = np.full(n_legs, limits.cruise) if leg_speeds is None else np.asarray(leg_speeds, float)
-        self.leg_speeds = np.broadcast_to(speeds, (n_legs,)).copy()
+        self.leg_speeds = np.minimum(np.broadcast_to(speeds, (n_legs,)), limits.speed_max)
         self.v_start, self.v_end = max(0.0, float(v_start)), max(0.0, float(v_end))
         L = path.length
         if L < 1e-3:

@@ -18,7 +18,7 @@ from flightstack.lib.geo import LocalProjection
 from flightstack.lib.navigator.activities import NavigatorParams
 from flightstack.lib.navigator.mission_store import MissionStore
 from flightstack.lib.navigator.navigator import Navigator, NavigatorInputs
-from flightstack.topics import (HomePosition, ManualControl, Mission, MissionType, NavigatorCommand,
+from flightstack.topics import (FlightEnvelope, HomePosition, ManualControl, Mission, MissionType, NavigatorCommand,
                                 OffboardSetpoint, StatusText, VehicleLandDetected, VehicleState,
                                 VehicleStatus)
 
@@ -56,7 +56,8 @@ class NavigatorModule:
         inp = NavigatorInputs(status=b.latest(VehicleStatus), state=b.latest(VehicleState),
                               land=b.latest(VehicleLandDetected), home=b.latest(HomePosition),
                               commands=tuple(self._cmd_sub.drain()), missions=tuple(self._mission_sub.drain()),
-                              manual=b.latest(ManualControl), offboard=b.latest(OffboardSetpoint))
+                              manual=b.latest(ManualControl), offboard=b.latest(OffboardSetpoint),
+                              envelope=b.latest(FlightEnvelope))
         out = self.core.step(now_us, inp)
         for t in out.texts:
             b.publish(StatusText(now_us, t, mav.SEVERITY_INFO))

@@ -1,0 +1,1 @@
+"""Envelope module: the remaining flight envelope from the failure detector's estimate."""
