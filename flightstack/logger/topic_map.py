@@ -17,6 +17,8 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
+import numpy as np
+
 from flightstack import topics as t
 
 NAN = float("nan")
@@ -193,6 +195,10 @@ TOPICS: tuple[LoggedTopic, ...] = (
       lambda m, c: (m.x, m.y, m.z, m.r)),
     L(t.GcsHeartbeat, "gcs_heartbeat", "uint8_t system_id;uint8_t component_id",
       lambda m, c: (m.system_id, m.component_id)),
+    L(t.FlightEnvelope, "flight_envelope",
+      "float thrust_ratio;float climb_max;float speed_max;float acc_hor_max;float tilt_max;float[4] effectiveness",
+      lambda m, c: (m.thrust_ratio, m.climb_max_m_s, m.speed_max_m_s, m.acc_hor_max_m_s2, m.tilt_max_rad,
+                    *np.asarray(m.effectiveness, dtype=float).tolist())),
     L(t.FailureInjection, "failure_injection",
       "uint16_t unit;uint8_t failure_type;uint8_t instance;double fraction",
       lambda m, c: (m.unit, m.failure_type, m.instance, m.fraction)),

@@ -71,19 +71,21 @@ def test_reads_a_tlog_recorded_by_mavproxy(tmp_path):
     t_start = time.time()
     try:
         heard_gcs = False
-        for k in range(200):  # until MAVProxy has answered with its own heartbeats
+        # Send until MAVProxy has answered and logged enough of ours: a loaded machine starts
+        # it late and flushes its log in its own time, so the condition decides, not a count.
+        deadline = time.monotonic() + 120
+        k = 0
+        while time.monotonic() < deadline:
             sock.sendto(veh.heartbeat_encode(2, 12, 81, 4 << 16, 4).pack(veh), ("127.0.0.1", port))
             sock.sendto(veh.statustext_encode(6, f"hello {k}".encode()).pack(veh), ("127.0.0.1", port))
+            k += 1
             try:
                 heard_gcs |= bool(sock.recv(300))
             except (TimeoutError, ConnectionRefusedError):
                 pass
-            if heard_gcs and k >= 30:
+            if heard_gcs and k % 10 == 0 and _count_texts(path) >= 25:
                 break
             time.sleep(0.05)
-        deadline = time.monotonic() + 15  # MAVProxy's log writer flushes in its own time
-        while time.monotonic() < deadline and _count_texts(path) < 20:
-            time.sleep(0.3)
     finally:
         sock.close()
         proc.terminate()
