@@ -118,7 +118,7 @@ def compute(rec: FlightRecorder, scn: Scenario, t0_s: float, faults: list[Resolv
     m["max_body_rate_dps"] = float(rate[flying & in_air].max()) if (flying & in_air).any() else None
     m["max_body_rate_after_fault_dps"] = float(rate[after & in_air].max()) if (after & in_air).any() else None
     m["max_tilt_at_touchdown_deg"] = float(tilt[after & ~in_air].max()) if (after & ~in_air).any() else None
-    complete = next((f for f in faults if f.lost_fraction >= 0.999), None)
+    complete = next((f for f in reversed(faults) if f.lost_fraction >= 0.999), None)  # the last one
     if complete is not None:
         m["yaw_rate_5s_after_complete_dps"] = _at(t, yaw_rate, complete.t_s + 5.0)
         # first time after which |yaw rate| stays under the criterion threshold
@@ -156,6 +156,17 @@ def compute(rec: FlightRecorder, scn: Scenario, t0_s: float, faults: list[Resolv
         hold = path_N[0]
         after_pos = pos[after] if faults else pos[flying]
         m["max_pos_err_m"] = float(np.linalg.norm(after_pos - hold, axis=1).max()) if after_pos.size else None
+        m["max_hpos_err_m"] = float(np.linalg.norm(after_pos[:, :2] - hold[:2], axis=1).max()) \
+            if after_pos.size else None
+        # Where it ended (a failure action may land it), against the hold point.
+        m["final_pos_err_m"] = float(np.linalg.norm(pos[-1, :2] - hold[:2]))
+        m["landed"] = bool(X[-1, CONTACT] > 0.5 and speed[-1] < 0.3)
+    # Touchdown: the fastest speed in the 0.1 s before the first ground contact after take-off.
+    contact = flying & (X[:, CONTACT] > 0.5)
+    if contact.any():
+        k = int(np.argmax(contact))
+        win = flying & (t >= t[k] - 0.1) & (t <= t[k])
+        m["touchdown_speed_m_s"] = float(speed[win].max())
 
     # Turns: speed through the corner, cross-track peak vs the kinematic floor.
     if scn.kind == "turn" and corner_N is not None:
@@ -282,6 +293,10 @@ def judge(m: dict, scn: Scenario) -> tuple[bool | None, list[str]]:
            "body rate deg/s", "max_body_rate_dps")
     if c.max_pos_err_m is not None:
         le("max_pos_err_m", c.max_pos_err_m, "position error m", "max_pos_err_m")
+    if c.max_hpos_err_m is not None:
+        le("max_hpos_err_m", c.max_hpos_err_m, "horizontal position error m", "max_hpos_err_m")
+    if c.max_touchdown_speed_m_s is not None:
+        le("touchdown_speed_m_s", c.max_touchdown_speed_m_s, "touchdown speed m/s", "max_touchdown_speed_m_s")
     if c.max_alt_err_m is not None:
         le("max_alt_err_after_fault_m", c.max_alt_err_m, "altitude error m", "max_alt_err_m")
     if c.yaw_rate_recover_within_s is not None:
@@ -296,11 +311,8 @@ def judge(m: dict, scn: Scenario) -> tuple[bool | None, list[str]]:
         errs = m.get("waypoint_errors_m") or [math.inf]
         check(max(errs) <= c.waypoint_tol_m, f"waypoint miss {max(errs):.3f} m > {c.waypoint_tol_m}", "waypoint_tol_m")
     if c.land_tol_m is not None:
-        if "final_pos_err_m" in m:
-            le("final_pos_err_m", c.land_tol_m, "landing error m", "land_tol_m")
-            check(bool(m.get("landed")), "did not land", "land_tol_m")
-        else:
-            skipped.append("land_tol_m")  # the flight does not aim to land
+        le("final_pos_err_m", c.land_tol_m, "landing error m", "land_tol_m")
+        check(bool(m.get("landed")), "did not land", "land_tol_m")
     if c.max_cross_track_m is not None:
         le("turn_peak_cross_track_m", c.max_cross_track_m, "turn peak cross-track m", "max_cross_track_m")
     if c.min_speed_in_turn_m_s is not None:

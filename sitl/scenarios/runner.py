@@ -431,9 +431,18 @@ def run_case(overrides: dict, seed: int) -> dict:
 
 
 # What a user expects of any flight when they gave no criteria: it did not crash, it stayed
-# upright and did not tumble (after a fault, if there was one), and it landed where it aimed.
-FLY_DEFAULT_CRITERIA = {"no_crash": True, "max_tilt_after_fault_deg": 20.0, "max_body_rate_dps": 200.0,
-                        "land_tol_m": 1.0}
+# upright and did not tumble (after a fault, if there was one), and, if it aims to land (a
+# LAND item or a final RTL), it landed within 1 m of where it aimed.
+FLY_DEFAULT_CRITERIA = {"no_crash": True, "max_tilt_after_fault_deg": 20.0, "max_body_rate_dps": 200.0}
+FLY_LAND_TOL_M = 1.0
+
+
+def fly_criteria(mission_file: str) -> dict:
+    from flightstack.lib.mission_files import read_mission_file
+    items = read_mission_file(mission_file).mission
+    lands = any(it.command == MAV_CMD_NAV_LAND for it in items) or \
+        (items and items[-1].command == MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    return {**FLY_DEFAULT_CRITERIA, **({"land_tol_m": FLY_LAND_TOL_M} if lands else {})}
 
 
 def fly_mission(mission: str, faults: list[str], speed: float, articulation: str | None, seed: int | None,
@@ -453,7 +462,7 @@ def fly_mission(mission: str, faults: list[str], speed: float, articulation: str
                          "articulation": articulation or "full", "seed": seed or 0,
                          "truth_state": truth_state},
             "mission": {"file": os.path.abspath(mission)}, "fault": fl,
-            "params": params, "pass": FLY_DEFAULT_CRITERIA}
+            "params": params, "pass": fly_criteria(mission)}
     scn = parse(data, f"m4 fly {mission}")
     out_dir = new_run_dir(out_root, name)
     m = run_scenario(scn, out_dir=out_dir, progress=not json_out)

@@ -69,6 +69,8 @@ class Criteria:
     min_speed_in_turn_m_s: float | None = None
     max_yaw_err_deg: float | None = None
     max_body_rate_dps: float | None = None  # |body rate| after the first fault (whole flight if none)
+    max_hpos_err_m: float | None = None  # hover: horizontal distance from the hold point after faults
+    max_touchdown_speed_m_s: float | None = None  # speed at the first ground contact
     no_crash: bool = True
     no_false_alarm: bool = True  # no rotor flagged failed before the plant lost any of it
 

@@ -1,7 +1,9 @@
 """Verdicts: a criterion applies only where it means something, and no flight is PASS by default."""
+from pathlib import Path
+
 from sitl.scenarios import schema
 from sitl.scenarios.metrics import judge
-from sitl.scenarios.runner import FLY_DEFAULT_CRITERIA
+from sitl.scenarios.runner import FLY_DEFAULT_CRITERIA, fly_criteria
 
 
 def _scn(criteria: dict, faults=()):
@@ -38,17 +40,24 @@ def test_nothing_checked_is_not_a_pass():
 
 
 def test_fly_defaults_catch_a_tumbling_flight_and_a_missed_landing():
-    scn = _scn(FLY_DEFAULT_CRITERIA, [{"time_s": 8.0, "rotor": 4, "lost_fraction": 1.0}])
+    crit = fly_criteria(str(Path(__file__).resolve().parents[3] / "missions" / "square_10m.plan"))  # ends in RTL: it aims to land at home
+    assert crit == {**FLY_DEFAULT_CRITERIA, "land_tol_m": 1.0}
+    scn = _scn(crit, [{"time_s": 8.0, "rotor": 4, "lost_fraction": 1.0}])
     m = {"crashed": False, "max_tilt_after_fault_deg": 49.8, "max_body_rate_after_fault_dps": 700.0,
          "final_pos_err_m": 3.0, "landed": True, "faults": [{"t_s": 8.0, "rotor": 4, "lost_fraction": 1.0}]}
     passed, fails = judge(m, scn)
     assert passed is False
     assert any("roll/pitch" in f for f in fails) and any("body rate" in f for f in fails)
     assert any("landing error" in f for f in fails)
-    # A flight that does not aim to land is not judged on landing.
-    m2 = {"crashed": False, "max_tilt_after_fault_deg": 5.0, "max_body_rate_after_fault_dps": 80.0, "faults": []}
-    assert judge(m2, scn) == (True, [])
-    assert "land_tol_m" in m2["not_applicable"]
+    m["final_pos_err_m"], m["landed"] = 0.4, False
+    assert "did not land" in judge(m, scn)[1]
+
+
+def test_fly_defaults_do_not_ask_a_loitering_mission_to_land(tmp_path):
+    p = tmp_path / "loiter.waypoints"
+    p.write_text("QGC WPL 110\n0\t1\t3\t22\t0\t0\t0\t0\t47.397742\t8.545594\t5\t1\n"
+                 "1\t0\t3\t16\t0\t0\t0\t0\t47.3978\t8.545594\t5\t1\n")
+    assert fly_criteria(str(p)) == FLY_DEFAULT_CRITERIA
 
 
 def test_a_flag_on_an_intact_rotor_fails_the_flight():
