@@ -9,7 +9,7 @@ from flightstack.lib.mission_files import load_mission_file
 from flightstack.topics import GcsHeartbeat, GroundTruth, VehicleStatus
 from sitl.sim import SimOptions, Simulation
 
-ARM, TAKEOFF, SET_MODE, REPOSITION, MISSION_START = 400, 22, 176, 192, 300
+ARM, TAKEOFF, SET_MODE, REPOSITION, MISSION_START, INJECT_FAILURE = 400, 22, 176, 192, 300, 420
 
 
 def _ready(sim):
@@ -52,6 +52,38 @@ def test_square_mission_then_rtl_lands_home_and_disarms():
         assert max(misses) < 1.0, misses
         assert float(np.linalg.norm(path[-1, :2])) < 0.5  # landed within 0.5 m of home
         assert abs(path[:, 2].min() + 12.0) < 1.0  # climbed to RTL_RETURN_ALT first
+    finally:
+        sim.close()
+
+
+def test_rotor_lost_at_cruise_returns_level_and_lands_home():
+    """A complete loss of rotor 4 on the first leg at 5 m/s, detected by the stack (never told):
+    the envelope leaves ~5 % thrust margin, so the mission slows down and the final RTL returns at
+    the current altitude instead of climbing to RTL_RETURN_ALT (60 m) on two saturated rotors."""
+    sim = Simulation(SimOptions(seed=4, params={"SYS_FAILURE_EN": 1, "MIS_TAKEOFF_ALT": 10.0}))
+    try:
+        plan = load_mission_file("missions/square_10m.plan")
+        _ready(sim)
+        sim.upload(tuple(plan.mission))
+        sim.run_for(0.1)
+        sim.command(SET_MODE, 1.0, 4.0, 4.0)
+        sim.run_for(0.1)
+        sim.command(ARM, 1.0)
+        assert sim.run_until(lambda: np.linalg.norm(sim.bus.latest(GroundTruth).v_N[:2]) > 4.0, 40)
+        sim.command(INJECT_FAILURE, 101.0, 1.0, 4.0)  # SYSTEM_MOTOR, OFF, motor 4
+        truth = []
+        end = sim.now_us + 120_000_000
+        while sim.now_us < end and not (_disarmed(sim) and len(truth) > 20):
+            sim.run_for(0.05)
+            truth.append(sim.bus.latest(GroundTruth))
+        assert _disarmed(sim), "did not land and disarm"
+        airborne = [g for g in truth if not g.in_contact]
+        tilt = max(math.degrees(math.acos(max(-1.0, min(1.0, 1 - 2 * (g.q_NB[1] ** 2 + g.q_NB[2] ** 2)))))
+                   for g in airborne)
+        rate = max(math.degrees(float(np.linalg.norm(g.w_B))) for g in airborne)
+        assert tilt <= 20.0 and rate <= 200.0, (tilt, rate)
+        assert min(g.p_N[2] for g in truth) > -11.0  # no climb toward RTL_RETURN_ALT
+        assert float(np.linalg.norm(truth[-1].p_N[:2])) < 1.0  # home
     finally:
         sim.close()
 
