@@ -123,7 +123,7 @@ def compute(rec: FlightRecorder, scn: Scenario, t0_s: float, faults: list[Resolv
         m["yaw_rate_5s_after_complete_dps"] = _at(t, yaw_rate, complete.t_s + 5.0)
         # first time after which |yaw rate| stays under the criterion threshold
         thr = scn.criteria.yaw_rate_recover_dps or 10.0
-        sel = t >= complete.t_s
+        sel = (t >= complete.t_s) & (X[:, CONTACT] < 0.5)  # in the air: wheels turn it on the ground
         bad = np.where(yaw_rate[sel] >= thr)[0]
         tt = t[sel]
         if bad.size == 0:
