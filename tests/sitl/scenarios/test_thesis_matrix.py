@@ -23,6 +23,12 @@ def test_stage2_hover_rides_through_complete_loss_of_rotor_4(tmp_path):
     assert m["max_tilt_after_fault_deg"] <= 10.0
     assert m["yaw_rate_recovery_s"] is not None and m["yaw_rate_recovery_s"] <= 3.0
     assert m["passed"], m["failures"]
+    # Every step detected by the stack (never told): 33 % and 66 % within 0.3 s, the complete
+    # loss within 50 ms, each estimate within 0.05 a second later; no false alarm.
+    det = [f["detection_s"] for f in m["faults"]]
+    assert all(d is not None and d <= 0.3 for d in det) and det[2] <= 0.05, det
+    assert all(f["estimate_err_1s"] <= 0.05 for f in m["faults"]), m["faults"]
+    assert m["false_alarms"] == []
     # the run folder holds what the output contract promises
     for f in ("flight.ulg", "metrics.json", "scenario.toml", "states.png", "inputs.jsonl", "truth.npz"):
         assert (tmp_path / f).exists(), f
