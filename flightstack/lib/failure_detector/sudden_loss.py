@@ -70,26 +70,23 @@ class SuddenLossDetector:
         rw = np.linalg.solve(L, r)
         Pw = np.linalg.solve(L, Phi)
         self._win.append((Pw.T @ rw, np.einsum("ij,ij->j", Pw, Pw), float(rw @ rw)))
-        a = np.zeros(self.n)
-        b = np.zeros(self.n)
-        nis = 0.0
+        # Every change point at once: suffix sums from the newest sample backwards (K x n).
+        a = np.cumsum(np.array([w[0] for w in reversed(self._win)]), axis=0)
+        b = np.cumsum(np.array([w[1] for w in reversed(self._win)]), axis=0)
+        nis = np.cumsum(np.array([w[2] for w in reversed(self._win)]))
+        ok_b = b > 1e-9
+        b_safe = np.where(ok_b, b, 1.0)
+        g = np.where(ok_b, a * a / b_safe, 0.0)
+        d = np.where(ok_b, -a / b_safe, 0.0)  # a loss makes the residual negative along Phi_i
+        k = np.arange(1, len(self._win) + 1)[:, None]
+        explained = (nis[:, None] - g) <= c.explain_max_per_dof * 6 * k
+        held = t_s < self._hold_until_s
+        cand = ok_b & (d >= c.loss_min) & explained & ~held[None, :]
         best = None
-        # Change points from the newest sample backwards (suffix sums).
-        for k, (ak, bk, nk) in enumerate(reversed(self._win)):
-            a += ak
-            b += bk
-            nis += nk
-            with np.errstate(divide="ignore", invalid="ignore"):
-                g = np.where(b > 1e-9, a * a / b, 0.0)
-                d = np.where(b > 1e-9, -a / b, 0.0)  # a loss makes the residual negative along Phi_i
-            for i in range(self.n):
-                if t_s < self._hold_until_s[i] or d[i] < c.loss_min:
-                    continue
-                left = nis - g[i]
-                if left > c.explain_max_per_dof * 6 * (k + 1):
-                    continue
-                if best is None or g[i] > best.g:
-                    best = SuddenLoss(i, float(d[i]), float(g[i]))
+        if cand.any():
+            gc = np.where(cand, g, -np.inf)
+            j, i = np.unravel_index(int(np.argmax(gc)), gc.shape)
+            best = SuddenLoss(int(i), float(d[j, i]), float(g[j, i]))
         self.g_last = 0.0 if best is None else best.g
         if best is None or best.g < c.g_min:
             self._candidate = None
