@@ -9,9 +9,9 @@ from __future__ import annotations
 import argparse
 import fnmatch
 
+from flightstack import mav_enums as mav
 from mavlink.gcs import DEFAULT_URL, GcsClient, GcsError
 
-FAILURE_UNIT_MOTOR, FAILURE_OK, FAILURE_OFF, FAILURE_SLOW = 101, 0, 1, 5
 TYPES = {"mission": 0, "fence": 1, "rally": 2}
 
 
@@ -88,13 +88,13 @@ def cmd_fault(a) -> int:
         raise GcsError(f"--loss {a.loss}: the lost fraction must be within 0..1")
     with _client(a) as gcs:
         if a.off:
-            gcs.inject_failure(FAILURE_UNIT_MOTOR, FAILURE_OFF, a.motor)
+            gcs.inject_failure(mav.FAILURE_UNIT_SYSTEM_MOTOR, mav.FAILURE_TYPE_OFF, a.motor)
             what = "off"
         elif a.restore:
-            gcs.inject_failure(FAILURE_UNIT_MOTOR, FAILURE_OK, a.motor)
+            gcs.inject_failure(mav.FAILURE_UNIT_SYSTEM_MOTOR, mav.FAILURE_TYPE_OK, a.motor)
             what = "restored"
         else:
-            gcs.inject_failure(FAILURE_UNIT_MOTOR, FAILURE_SLOW, a.motor, a.loss)
+            gcs.inject_failure(mav.FAILURE_UNIT_SYSTEM_MOTOR, mav.FAILURE_TYPE_SLOW, a.motor, a.loss)
             what = f"losing {a.loss:.0%} of its thrust"
     target = "all motors" if a.motor == 0 else f"motor {a.motor}"
     print(f"{target} {what}")

@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 
+from flightstack import mav_enums as mav
 from flightstack.lib.rotation import quat_to_euler
 from flightstack.topics import (GcsHeartbeat, HomePosition, ManualControl, Mission, MissionResult,
                                 OffboardSetpoint, StatusText, VehicleCommand, VehicleCommandAck, VehicleState)
@@ -28,12 +29,11 @@ from mavlink.protocols.command import CommandBook, command_int_params
 from mavlink.protocols.mission import TYPES, MissionProtocol, Publish, Reply, Text
 from mavlink.protocols.params import ParamProtocol, Refusal, encode
 from mavlink.protocols.signing import SigningState, load_key, timestamp_from_unix
-from mavlink.streams import TelemetryContext, make_table
+from mavlink.streams import TOPICS_READ, TelemetryContext, make_table
 
 COMPID = 1
-MAV_TYPE_GCS = 6
-ACCEPTED, DENIED, UNSUPPORTED, FAILED = 0, 2, 3, 4
-CMD_SET_MESSAGE_INTERVAL, CMD_GET_MESSAGE_INTERVAL = 511, 510
+ACCEPTED, DENIED, UNSUPPORTED, FAILED = (mav.RESULT_ACCEPTED, mav.RESULT_DENIED, mav.RESULT_UNSUPPORTED,
+                                         mav.RESULT_FAILED)
 CMD_REQUEST_MESSAGE, CMD_REQUEST_PROTOCOL_VERSION, CMD_REQUEST_AUTOPILOT_CAPABILITIES = 512, 519, 520
 CMD_DO_SET_MODE, CMD_DO_SET_MISSION_CURRENT = 176, 224
 INBOUND_BUDGET = 2000  # messages per link per poll; the rest wait for the next poll
@@ -56,10 +56,13 @@ class _Link:
 
 
 class MavlinkEndpoint:
-    def __init__(self, bus, params, links=("gcs", "api"), tlog=None, signing_key=None, rng=None, *,
+    name = "mavlink"
+    rate_note = "every SITL edge (100 Hz); streams at their own rates"
+    reads = (VehicleCommandAck, StatusText, Mission, MissionResult) + TOPICS_READ
+    writes = (GcsHeartbeat, VehicleCommand, ManualControl, OffboardSetpoint, Mission, StatusText)
+    def __init__(self, bus, params, links=("gcs", "api"), tlog=None, signing_key=None, *,
                  instance: int = 0, setup_signing_link: str | None = None, clock=time.time):
         self.bus, self.params = bus, params
-        self.rng = rng  # reserved for simulated link loss; the endpoint itself is deterministic
         self._clock = clock
         self.sysid = self._sysid()
         self._missions: dict[int, Mission] = {}
@@ -230,7 +233,7 @@ class MavlinkEndpoint:
         return ok
 
     def _on_heartbeat(self, ln, m, addr, now_us):
-        if m.type == MAV_TYPE_GCS:
+        if m.type == mav.TYPE_GCS:
             self.bus.publish(GcsHeartbeat(timestamp_us=now_us, system_id=m.get_srcSystem(),
                                           component_id=m.get_srcComponent()))
 
@@ -291,12 +294,12 @@ class MavlinkEndpoint:
             return self._request_message(ln, MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
         if command == CMD_REQUEST_PROTOCOL_VERSION:
             return self._request_message(ln, MSG_ID_PROTOCOL_VERSION)
-        if command == CMD_SET_MESSAGE_INTERVAL:
+        if command == mav.SET_MESSAGE_INTERVAL:
             if not (math.isfinite(params[0]) and math.isfinite(params[1])):
                 return DENIED, []
             r = ln.table.set_interval(int(params[0]), float(params[1]))
             return {"ok": ACCEPTED, "unknown": UNSUPPORTED, "fixed": DENIED}[r], []
-        if command == CMD_GET_MESSAGE_INTERVAL:
+        if command == mav.GET_MESSAGE_INTERVAL:
             return self._message_interval(ln, params[0])
         return None
 

@@ -17,10 +17,11 @@ import struct
 import time
 from collections import deque
 
+from flightstack import mav_enums
+from flightstack.lib.commander.modes import custom_mode_name, parse_mode_name
 from flightstack.topics import MissionItem
 from mavlink.dialect import MAV, ParamSetRaw, payload_bytes, text_of
 from mavlink.link import open_client
-from mavlink.modes import CUSTOM_MODE_ENABLED, SAFETY_ARMED, mode_name, parse_mode_name
 
 DEFAULT_URL = "udpin:0.0.0.0:14550"
 RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED",
@@ -28,7 +29,6 @@ RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUP
 MISSION_RESULT_NAMES = {v: k[len("MAV_MISSION_"):] for k, v in vars(MAV).items()
                         if k.startswith("MAV_MISSION_") and isinstance(v, int) and not k.startswith("MAV_MISSION_TYPE")}
 TYPE_NAMES = {0: "mission", 1: "fence", 2: "rally"}
-FORCE_MAGIC = 21196
 
 
 class GcsError(ValueError):
@@ -161,11 +161,11 @@ class GcsClient:
 
     def mode(self) -> str:
         hb = self.vehicle_heartbeat
-        return mode_name(hb.custom_mode) if hb is not None else "UNKNOWN"
+        return custom_mode_name(hb.custom_mode) if hb is not None else "UNKNOWN"
 
     def armed(self) -> bool:
         hb = self.vehicle_heartbeat
-        return bool(hb is not None and hb.base_mode & SAFETY_ARMED)
+        return bool(hb is not None and hb.base_mode & mav_enums.MODE_FLAG_SAFETY_ARMED)
 
     # ---- commands -----------------------------------------------------------------------
     def command(self, command: int, *params: float, timeout_s: float | None = None,
@@ -192,14 +192,14 @@ class GcsClient:
         return r
 
     def arm(self, force: bool = False) -> int:
-        return self._checked("arming", MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, FORCE_MAGIC if force else 0)
+        return self._checked("arming", MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, mav_enums.ARM_FORCE_MAGIC if force else 0)
 
     def disarm(self, force: bool = False) -> int:
-        return self._checked("disarming", MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_MAGIC if force else 0)
+        return self._checked("disarming", MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0, mav_enums.ARM_FORCE_MAGIC if force else 0)
 
     def set_mode(self, name: str) -> int:
         main, sub = parse_mode_name(name)
-        base = CUSTOM_MODE_ENABLED | (SAFETY_ARMED if self.armed() else 0)  # as MAVSDK
+        base = mav_enums.MODE_FLAG_CUSTOM_MODE_ENABLED | (mav_enums.MODE_FLAG_SAFETY_ARMED if self.armed() else 0)  # as MAVSDK
         return self._checked(f"mode {name.upper()}", MAV.MAV_CMD_DO_SET_MODE, base, main, sub)
 
     def inject_failure(self, unit: int, failure_type: int, instance: int, fraction: float = math.nan) -> int:

@@ -1,7 +1,7 @@
 """Lockstep runner: plant, sensors and flight stack advance on one simulated clock.
 
 Each tick (one plant step; the first tick also senses and computes at the start time): apply the newest ActuatorMotors / JointCommand and any
-FailureInjection / RotorFault from the bus -> plant.step() -> publish the due sensor
+FailureInjection from the bus -> plant.step() -> publish the due sensor
 samples, BatteryStatus (10 Hz), GroundTruth (every tick) and, with truth_state=True, a
 VehicleState built from the truth (250 Hz) -> scheduler.run_until(now) -> edge(now) (the
 MAVLink endpoint hook, every edge_period_s of sim time).
@@ -18,19 +18,23 @@ from typing import Callable
 
 import numpy as np
 
-from flightstack.topics import (ActuatorMotors, FailureInjection, JointCommand, RotorFault,
-                                VehicleState)
+from flightstack.lib.failure_injection import decode as decode_failure
+from flightstack.model.m4 import N_ROTORS
+from flightstack.topics import (ActuatorMotors, BatteryStatus, FailureInjection, GroundTruth, JointCommand,
+                                JointEncoders, SensorBaro, SensorGps, SensorImu, SensorMag, VehicleState)
 
-FAILURE_UNIT_SYSTEM_MOTOR = 101
-# MAV_CMD_INJECT_FAILURE sensor units we model -> SensorSuite names.
-FAILURE_SENSOR_UNITS = {0: "gyro", 1: "accel", 2: "mag", 3: "baro", 4: "gps"}
-FAILURE_TYPE_OK, FAILURE_TYPE_OFF, FAILURE_TYPE_SLOW = 0, 1, 5
 BATTERY_PERIOD_US = 100_000
 TRUTH_STATE_PERIOD_US = 4_000
 MAX_LAG_S = 0.1  # behind the pacing target by more than this: slow sim time down instead
 
 
 class LockstepRunner:
+    name = "sitl"
+    rate_note = "every plant step (1 kHz); sensors at their own rates"
+    reads = (ActuatorMotors, JointCommand, FailureInjection)
+    # VehicleState only with truth_state=True (the estimator is left out then).
+    writes = (SensorImu, SensorGps, SensorBaro, SensorMag, JointEncoders, BatteryStatus, GroundTruth, VehicleState)
+
     def __init__(self, plant, sensors, battery, bus, scheduler, speed: float = 0.0,
                  edge: Callable[[int], None] | None = None, edge_period_s: float = 0.01,
                  truth_state: bool = False):
@@ -41,10 +45,9 @@ class LockstepRunner:
         self.edge_period_us = max(1, int(round(edge_period_s * 1e6)))
         self.truth_state = truth_state
         self._faults = bus.subscribe(FailureInjection)
-        self._rotor_faults = bus.subscribe(RotorFault)
         self._last_motors = None
         self._last_joints = None
-        self.effectiveness = np.ones(4)
+        self.effectiveness = np.ones(N_ROTORS)
         t0 = plant.time_us
         self._next_batt = self._next_truth_state = self._next_edge = t0
         self._last_batt_us = plant.time_us
@@ -68,28 +71,18 @@ class LockstepRunner:
         if len(self._faults):
             for f in self._faults.drain():
                 self.apply_failure(f)
-        if len(self._rotor_faults):
-            for f in self._rotor_faults.drain():
-                self.effectiveness = np.clip(np.asarray(f.effectiveness, dtype=float), 0.0, 1.0)
-                plant.set_effectiveness(self.effectiveness)
 
     def apply_failure(self, f: FailureInjection) -> None:
-        """MAV_CMD_INJECT_FAILURE semantics: instance 0 = all, otherwise 1-based."""
-        if f.unit == FAILURE_UNIT_SYSTEM_MOTOR:
-            if f.failure_type == FAILURE_TYPE_OK:
-                value = 1.0
-            elif f.failure_type == FAILURE_TYPE_OFF:
-                value = 0.0
-            elif f.failure_type == FAILURE_TYPE_SLOW:
-                value = 1.0 - min(max(float(f.fraction), 0.0), 1.0)
-            else:
-                return
-            idx = range(4) if f.instance == 0 else [f.instance - 1] if 1 <= f.instance <= 4 else []
-            for i in idx:
-                self.effectiveness[i] = value
-            self.plant.set_effectiveness(self.effectiveness)
-        elif f.unit in FAILURE_SENSOR_UNITS and f.failure_type in (FAILURE_TYPE_OK, FAILURE_TYPE_OFF):
-            self.sensors.set_failed(FAILURE_SENSOR_UNITS[f.unit], f.failure_type == FAILURE_TYPE_OFF)
+        """An accepted MAV_CMD_INJECT_FAILURE, decoded as the commander decoded it."""
+        d = decode_failure(f.unit, f.failure_type, f.instance, f.fraction, len(self.effectiveness))
+        if isinstance(d, int):  # refused: the commander never publishes one of these
+            return
+        if d.sensor is not None:
+            self.sensors.set_failed(d.sensor, d.stop)
+            return
+        for i in d.motors:
+            self.effectiveness[i] = d.effectiveness
+        self.plant.set_effectiveness(self.effectiveness)
 
     # ---- one tick -----------------------------------------------------------------------
     def step_once(self) -> int:

@@ -19,7 +19,7 @@ import math
 import os
 from dataclasses import dataclass
 
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.lib.geo import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
 from flightstack.topics import MissionItem, MissionType
 

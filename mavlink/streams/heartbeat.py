@@ -1,12 +1,11 @@
 """HEARTBEAT at a constant 1 Hz, fields exactly as PX4's streams/HEARTBEAT.hpp."""
 from __future__ import annotations
 
+from flightstack import mav_enums
+from flightstack.lib.commander.modes import nav_state_modes, system_status
 from flightstack.topics import ArmingState, VehicleStatus
 from mavlink.dialect import MAV
-from mavlink.modes import nav_state_modes, system_status
 from mavlink.streams.base import Stream
-
-MAV_AUTOPILOT_PX4 = 12
 
 
 class Heartbeat(Stream):
@@ -16,5 +15,5 @@ class Heartbeat(Stream):
         st = ctx.latest(VehicleStatus) or VehicleStatus(timestamp_us=0)
         armed = st.arming_state == ArmingState.ARMED
         base, custom = nav_state_modes(int(st.nav_state), armed)
-        return MAV.MAVLink_heartbeat_message(ctx.mav_type(), MAV_AUTOPILOT_PX4, base, custom,
+        return MAV.MAVLink_heartbeat_message(ctx.mav_type(), mav_enums.AUTOPILOT_PX4, base, custom,
                                              system_status(armed, bool(st.failsafe)), 3)

@@ -15,23 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flightstack import mav_enums as mav
 from flightstack.lib.geo import LocalProjection
 from flightstack.topics import (MissionItem, MissionResult, VehicleStatus)
 from sitl.scenarios import metrics as metrics_mod
 from sitl.scenarios.recorder import FlightRecorder
 from sitl.scenarios.schema import Scenario, ScenarioError, apply_overrides, load, parse_set_args
 
-MAV_CMD_NAV_WAYPOINT = 16
-MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
-MAV_CMD_NAV_LAND = 21
-MAV_CMD_NAV_TAKEOFF = 22
-MAV_CMD_DO_CHANGE_SPEED = 178
-MAV_CMD_DO_SET_MODE = 176
-MAV_CMD_ARM = 400
-MAV_CMD_MISSION_START = 300
-MAV_CMD_INJECT_FAILURE = 420
-FAILURE_UNIT_SYSTEM_MOTOR, FAILURE_TYPE_OK, FAILURE_TYPE_OFF, FAILURE_TYPE_SLOW = 101, 0, 1, 5
-FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_MISSION = 6, 2
 
 
 @dataclass
@@ -47,12 +37,12 @@ class Plan:
 
 def _item(seq, command, proj: LocalProjection | None = None, p_N=None, alt_rel=0.0, **params) -> MissionItem:
     x = y = 0
-    frame = FRAME_MISSION
+    frame = mav.FRAME_MISSION
     z = 0.0
     if p_N is not None:
         lat, lon, _ = proj.to_geo(p_N[0], p_N[1], 0.0)
         x, y = int(round(lat * 1e7)), int(round(lon * 1e7))
-        frame, z = FRAME_GLOBAL_RELATIVE_ALT_INT, float(alt_rel)
+        frame, z = mav.FRAME_GLOBAL_RELATIVE_ALT_INT, float(alt_rel)
     return MissionItem(seq=seq, frame=frame, command=command, x=x, y=y, z=z,
                        current=1 if seq == 0 else 0, **params)
 
@@ -62,20 +52,20 @@ def build_plan(scn: Scenario, proj: LocalProjection) -> Plan:
     start = np.array([0.0, 0.0, -alt])
     if scn.kind == "hover":
         return Plan(items=(), path_N=start[None, :], waypoints_N=np.zeros((0, 3)), goal_N=None)
-    items: list[MissionItem] = [_item(0, MAV_CMD_NAV_TAKEOFF, proj, start, alt)]
+    items: list[MissionItem] = [_item(0, mav.NAV_TAKEOFF, proj, start, alt)]
     if scn.kind == "waypoints":
         w = scn.waypoints
         pts = np.array(w.points_N, dtype=float)
-        items.append(_item(1, MAV_CMD_DO_CHANGE_SPEED, param1=1.0, param2=w.speed_m_s, param3=-1.0))
+        items.append(_item(1, mav.DO_CHANGE_SPEED, param1=1.0, param2=w.speed_m_s, param3=-1.0))
         seqs = []
         for p in pts:
             seqs.append(len(items))
-            items.append(_item(len(items), MAV_CMD_NAV_WAYPOINT, proj, p, -p[2],
+            items.append(_item(len(items), mav.NAV_WAYPOINT, proj, p, -p[2],
                                param1=w.hold_s, param2=w.acceptance_m))
         goal = None
         path = np.vstack([start, pts])
         if w.land:
-            items.append(_item(len(items), MAV_CMD_NAV_LAND, proj, pts[-1], 0.0))
+            items.append(_item(len(items), mav.NAV_LAND, proj, pts[-1], 0.0))
             goal = pts[-1].copy()
             path = np.vstack([path, [pts[-1][0], pts[-1][1], 0.0]])
         return Plan(tuple(items), path, pts, goal, wp_item_seq=tuple(seqs))
@@ -84,9 +74,9 @@ def build_plan(scn: Scenario, proj: LocalProjection) -> Plan:
         corner = start + np.array([tr.entry_m, 0.0, 0.0])
         th = math.radians(tr.angle_deg)
         end = corner + tr.exit_m * np.array([math.cos(th), math.sin(th), 0.0])
-        items.append(_item(1, MAV_CMD_DO_CHANGE_SPEED, param1=1.0, param2=tr.speed_m_s, param3=-1.0))
-        items.append(_item(2, MAV_CMD_NAV_WAYPOINT, proj, corner, alt, param2=tr.acceptance_m))
-        items.append(_item(3, MAV_CMD_NAV_WAYPOINT, proj, end, alt, param2=1.0))
+        items.append(_item(1, mav.DO_CHANGE_SPEED, param1=1.0, param2=tr.speed_m_s, param3=-1.0))
+        items.append(_item(2, mav.NAV_WAYPOINT, proj, corner, alt, param2=tr.acceptance_m))
+        items.append(_item(3, mav.NAV_WAYPOINT, proj, end, alt, param2=1.0))
         return Plan(tuple(items), np.vstack([start, corner, end]), np.zeros((0, 3)), None,
                     corner_N=corner)
     if scn.kind == "mission":
@@ -95,19 +85,19 @@ def build_plan(scn: Scenario, proj: LocalProjection) -> Plan:
         items = tuple(plan.mission)
         pts = []
         for it in items:
-            if it.frame in (0, 3, 5, 6) and it.command in (MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_LAND):
+            if it.frame in mav.GLOBAL_FRAMES and it.command in (mav.NAV_WAYPOINT, mav.NAV_TAKEOFF, mav.NAV_LAND):
                 x, y, _ = proj.to_ned(it.x * 1e-7, it.y * 1e-7, proj.ref_alt_m)
-                z = -it.z if it.frame in (3, 6) else proj.ref_alt_m - it.z
-                pts.append([x, y, 0.0 if it.command == MAV_CMD_NAV_LAND else z])
-        wps = np.array([p for p, it in zip(pts, items) if it.command == MAV_CMD_NAV_WAYPOINT]) if pts else np.zeros((0, 3))
-        lands = [it for it in items if it.command == MAV_CMD_NAV_LAND]
+                z = -it.z if it.frame in mav.RELATIVE_FRAMES else proj.ref_alt_m - it.z
+                pts.append([x, y, 0.0 if it.command == mav.NAV_LAND else z])
+        wps = np.array([p for p, it in zip(pts, items) if it.command == mav.NAV_WAYPOINT]) if pts else np.zeros((0, 3))
+        lands = [it for it in items if it.command == mav.NAV_LAND]
         goal = np.array(pts[-1]) if lands and pts else None
-        if items and items[-1].command == MAV_CMD_NAV_RETURN_TO_LAUNCH:
+        if items and items[-1].command == mav.NAV_RETURN_TO_LAUNCH:
             goal = np.zeros(3)  # RTL lands at home, where it armed
-        tko = next((it for it in items if it.command == MAV_CMD_NAV_TAKEOFF), None)
+        tko = next((it for it in items if it.command == mav.NAV_TAKEOFF), None)
         tko_alt = None
         if tko is not None:
-            tko_alt = tko.z if tko.frame in (3, 6) else tko.z - proj.ref_alt_m
+            tko_alt = tko.z if tko.frame in mav.RELATIVE_FRAMES else tko.z - proj.ref_alt_m
             start = np.array([0.0, 0.0, -tko_alt])
         return Plan(items, np.vstack([start, np.array(pts)]) if pts else start[None, :],
                     wps.reshape(-1, 3), goal, takeoff_alt_m=tko_alt)
@@ -177,13 +167,13 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
         if plan.items:
             sim.upload(plan.items)
             sim.run_for(0.1)
-            sim.command(MAV_CMD_DO_SET_MODE, 1.0, 4.0, 4.0)  # AUTO.MISSION
+            sim.command(mav.DO_SET_MODE, mav.MODE_FLAG_CUSTOM_MODE_ENABLED, mav.MAIN_AUTO, mav.SUB_AUTO_MISSION)
             sim.run_for(0.1)
-            sim.command(MAV_CMD_ARM, 1.0)
+            sim.command(mav.COMPONENT_ARM_DISARM, 1.0)
         else:
-            sim.command(MAV_CMD_ARM, 1.0)
+            sim.command(mav.COMPONENT_ARM_DISARM, 1.0)
             sim.run_for(0.1)
-            sim.command(MAV_CMD_NAV_TAKEOFF)
+            sim.command(mav.NAV_TAKEOFF)
 
         alt = plan.takeoff_alt_m if plan.takeoff_alt_m is not None else scn.takeoff_alt_m
 
@@ -274,11 +264,11 @@ def _tilt(q) -> float:
 
 def _inject(sim, rotor: int, fraction: float) -> None:
     if fraction >= 0.999:
-        sim.command(MAV_CMD_INJECT_FAILURE, FAILURE_UNIT_SYSTEM_MOTOR, FAILURE_TYPE_OFF, rotor)
+        sim.command(mav.INJECT_FAILURE, mav.FAILURE_UNIT_SYSTEM_MOTOR, mav.FAILURE_TYPE_OFF, rotor)
     elif fraction <= 0.0:
-        sim.command(MAV_CMD_INJECT_FAILURE, FAILURE_UNIT_SYSTEM_MOTOR, FAILURE_TYPE_OK, rotor)
+        sim.command(mav.INJECT_FAILURE, mav.FAILURE_UNIT_SYSTEM_MOTOR, mav.FAILURE_TYPE_OK, rotor)
     else:
-        sim.command(MAV_CMD_INJECT_FAILURE, FAILURE_UNIT_SYSTEM_MOTOR, FAILURE_TYPE_SLOW, rotor,
+        sim.command(mav.INJECT_FAILURE, mav.FAILURE_UNIT_SYSTEM_MOTOR, mav.FAILURE_TYPE_SLOW, rotor,
                     math.nan, fraction)
 
 

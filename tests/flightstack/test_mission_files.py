@@ -8,7 +8,7 @@ from dataclasses import astuple
 import pytest
 
 from flightstack.lib import mission_files as mf
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.lib.navigator.validation import validate_mission
 from flightstack.topics import MissionItem
 

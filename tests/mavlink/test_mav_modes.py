@@ -2,11 +2,12 @@
 pymavlink (hence MAVProxy) decodes from our HEARTBEAT."""
 import pytest
 
+from flightstack.lib.commander.modes import custom_mode_name as mode_name
+from flightstack.lib.commander.modes import nav_state_modes, parse_mode_name
 from flightstack.topics import ArmingState, NavState, VehicleStatus
 from mavlink.link import _mavutil
-from mavlink.modes import mode_name, nav_state_modes, parse_mode_name
 
-# nav_state -> (custom_mode, base_mode disarmed, name) per px4-behaviour.md §2.4-2.5
+# nav_state -> (custom_mode, base_mode disarmed, name) as PX4 SITL sends them
 TABLE = [
     (NavState.MANUAL, 65536, 81, "MANUAL"),
     (NavState.POSCTL, 196608, 81, "POSCTL"),

@@ -14,17 +14,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.lib.commander.failsafe import (FailsafeFlags, FailsafeFramework, FailsafeParams,
                                                 failsafe_checks)
 from flightstack.lib.commander.land_detector import (LandDetector, LandDetectorInput,
                                                      LandDetectorParams)
-from flightstack.lib.commander.modes import (MAIN_AUTO, MAIN_POSCTL, mode_name,
-                                             nav_state_from_main_sub)
+from flightstack.lib.commander.modes import mode_name, nav_state_from_main_sub
 from flightstack.lib.commander.preflight import (PreflightParams, VehicleReadiness,
                                                  mode_requirement_failure, preflight_failures)
+from flightstack.lib.failure_injection import decode as decode_failure
 from flightstack.lib.geo import LocalProjection
 from flightstack.lib.navigator.geofence import Geofence
+from flightstack.model.m4 import N_ROTORS
 from flightstack.topics import (ActuatorMotors, ArmingState, BatteryStatus, EstimatorStatus,
                                 FailsafeAction, FailureDetectorStatus, FailureInjection,
                                 GcsHeartbeat, HomePosition, LandedState, ManualControl,
@@ -39,9 +40,6 @@ OFFBOARD_PROOF_SPAN_US = 1_000_000  # streaming for 1 s before the switch
 DUPLICATE_WINDOW_US = 5_000_000
 STATE_TIMEOUT_US = 1_000_000  # VehicleState / EstimatorStatus older than this are invalid
 MAVLINK_LAYER_COMMANDS = (mav.REQUEST_MESSAGE, mav.SET_MESSAGE_INTERVAL)
-SENSOR_UNITS = {mav.FAILURE_UNIT_SENSOR_GYRO: "gyro", mav.FAILURE_UNIT_SENSOR_ACCEL: "accel",
-                mav.FAILURE_UNIT_SENSOR_MAG: "mag", mav.FAILURE_UNIT_SENSOR_BARO: "baro",
-                mav.FAILURE_UNIT_SENSOR_GPS: "gps"}
 
 
 @dataclass(frozen=True)
@@ -61,7 +59,6 @@ class CommanderParams:
     gf_max_hor_dist: float = 0.0
     gf_max_ver_dist: float = 0.0
     sys_failure_en: int = 0
-    n_motors: int = 4
 
     @classmethod
     def from_store(cls, store) -> "CommanderParams":
@@ -126,10 +123,12 @@ def _finite(*v: float) -> bool:
 
 
 class Commander:
-    def __init__(self, params: CommanderParams | None = None, weight_N: float = 58.86,
+    def __init__(self, params: CommanderParams | None, weight_N: float, n_motors: int = N_ROTORS,
                  origin: LocalProjection | None = None):
+        """weight_N and n_motors come from the vehicle model (thrust checks, INJECT_FAILURE)."""
         self.p = params or CommanderParams()
         self.weight_N = weight_N
+        self.n_motors = n_motors
         self.origin = origin or LocalProjection()
         self.armed = False
         self.armed_time_us = 0
@@ -468,9 +467,9 @@ class Commander:
             sub = int(cmd.param3) if _finite(cmd.param3) else 0
             target = nav_state_from_main_sub(main, sub)
         elif base & mav.MODE_FLAG_AUTO_ENABLED:
-            target, main, sub = NavState.AUTO_MISSION, MAIN_AUTO, 4
+            target, main, sub = NavState.AUTO_MISSION, mav.MAIN_AUTO, mav.SUB_AUTO_MISSION
         elif base & (mav.MODE_FLAG_GUIDED_ENABLED | mav.MODE_FLAG_MANUAL_INPUT_ENABLED):
-            target, main, sub = NavState.POSCTL, MAIN_POSCTL, 0
+            target, main, sub = NavState.POSCTL, mav.MAIN_POSCTL, 0
         else:
             target, main, sub = None, 0, 0
         if target is None or target == NavState.MANUAL:
@@ -518,27 +517,9 @@ class Commander:
             return mav.RESULT_DENIED
         unit, ftype = int(cmd.param1), int(cmd.param2)
         inst = int(cmd.param3) if _finite(cmd.param3) else 0
-        fraction = 1.0
-        if unit == mav.FAILURE_UNIT_SYSTEM_MOTOR:
-            if ftype not in (mav.FAILURE_TYPE_OK, mav.FAILURE_TYPE_OFF, mav.FAILURE_TYPE_SLOW):
-                return mav.RESULT_UNSUPPORTED
-            if not 0 <= inst <= self.p.n_motors:
-                return mav.RESULT_DENIED
-            if ftype == mav.FAILURE_TYPE_SLOW:
-                fraction = cmd.param5
-                if not (_finite(fraction) and 0.0 <= fraction <= 1.0):
-                    return mav.RESULT_DENIED
-            what = "all motors" if inst == 0 else f"motor {inst}"
-        elif unit in SENSOR_UNITS:
-            if ftype not in (mav.FAILURE_TYPE_OK, mav.FAILURE_TYPE_OFF):
-                return mav.RESULT_UNSUPPORTED
-            if inst not in (0, 1):
-                return mav.RESULT_DENIED
-            what = SENSOR_UNITS[unit]
-        else:
-            return mav.RESULT_UNSUPPORTED
-        kind = {mav.FAILURE_TYPE_OK: "ok", mav.FAILURE_TYPE_OFF: "off",
-                mav.FAILURE_TYPE_SLOW: f"slow (lose {fraction * 100:.0f}%)"}[ftype]
-        out.failures.append(FailureInjection(now_us, unit, ftype, inst, float(fraction)))
-        self._text(out, now_us, f"Failure injected: {what} {kind}", mav.SEVERITY_WARNING)
+        failure = decode_failure(unit, ftype, inst, float(cmd.param5), self.n_motors)
+        if isinstance(failure, int):
+            return failure
+        out.failures.append(FailureInjection(now_us, unit, ftype, inst, failure.fraction))
+        self._text(out, now_us, f"Failure injected: {failure.describe()}", mav.SEVERITY_WARNING)
         return mav.RESULT_ACCEPTED

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.lib.geo import LocalProjection
 from flightstack.topics import HomePosition, MissionItem
 

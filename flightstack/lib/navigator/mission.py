@@ -21,7 +21,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.lib.navigator.activities import Activity, Land, NavContext, Rtl, Takeoff, hold_or_brake
 from flightstack.lib.navigator.items import item_position_ned, item_yaw_rad
 from flightstack.lib.navigator.refs import HoldRef, PlanRef, RefSource

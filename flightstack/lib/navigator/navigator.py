@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.lib.geo import LocalProjection
 from flightstack.lib.navigator.activities import (Activity, Land, Loiter, NavContext, NavigatorParams,
                                                   Offboard, PosCtl, Rtl, Takeoff)

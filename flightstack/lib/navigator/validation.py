@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.lib.geo import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, LocalProjection
 from flightstack.lib.navigator.geofence import FenceError, Geofence, parse_fence
 from flightstack.lib.navigator.items import (COMMAND_NAMES, HERE_ALLOWED, NON_POSITIONAL, POSITIONAL,

@@ -14,9 +14,10 @@ from __future__ import annotations
 from flightstack.lib.commander.commander import Commander, CommanderInputs, CommanderParams
 from flightstack.lib.geo import LocalProjection
 from flightstack.topics import (ActuatorMotors, BatteryStatus, EstimatorStatus, FailureDetectorStatus,
-                                GcsHeartbeat, ManualControl, Mission, MissionResult, MissionType,
-                                NavigatorStatus, OffboardSetpoint, SensorGps, VehicleCommand,
-                                VehicleState)
+                                FailureInjection, GcsHeartbeat, HomePosition, ManualControl, Mission,
+                                MissionResult, MissionType, NavigatorCommand, NavigatorStatus,
+                                OffboardSetpoint, SensorGps, StatusText, VehicleCommand, VehicleCommandAck,
+                                VehicleLandDetected, VehicleState, VehicleStatus)
 
 PERIODIC_US = 500_000
 
@@ -24,6 +25,11 @@ PERIODIC_US = 500_000
 class CommanderModule:
     name = "commander"
     rate_hz = 50.0
+    reads = (VehicleCommand, OffboardSetpoint, Mission, VehicleState, EstimatorStatus, SensorGps,
+             BatteryStatus, FailureDetectorStatus, ActuatorMotors, NavigatorStatus, MissionResult,
+             GcsHeartbeat, ManualControl)
+    writes = (VehicleStatus, VehicleLandDetected, HomePosition, VehicleCommandAck, StatusText,
+              NavigatorCommand, FailureInjection)
 
     def __init__(self, bus, params, model, **opts):
         self.bus, self.params, self.model = bus, params, model

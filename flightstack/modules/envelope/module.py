@@ -32,6 +32,8 @@ class EnvelopeModule:
     rate_hz = 50.0
     reads = (FailureDetectorStatus,)
     writes = (FlightEnvelope, StatusText)
+    reads = (FailureDetectorStatus,)
+    writes = (FlightEnvelope, StatusText)
 
     def __init__(self, bus, params: ParamStore, model, articulation: str = "full", **opts):
         self.bus, self.params = bus, params

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from flightstack.lib.ekf import Estimator, EstimatorConfig
 from flightstack.lib.geo import LocalProjection
-from flightstack.topics import JointEncoders, SensorBaro, SensorGps, SensorImu, SensorMag
+from flightstack.topics import (EstimatorStatus, JointEncoders, SensorBaro, SensorGps, SensorImu, SensorMag,
+                                VehicleState)
 
 SENSOR_TOPICS = (SensorImu, SensorGps, SensorBaro, SensorMag, JointEncoders)
 
@@ -19,6 +20,8 @@ SENSOR_TOPICS = (SensorImu, SensorGps, SensorBaro, SensorMag, JointEncoders)
 class EstimatorModule:
     name = "estimator"
     rate_hz = 250.0
+    reads = SENSOR_TOPICS
+    writes = (VehicleState, EstimatorStatus)
 
     def __init__(self, bus, params, model=None, **opts):
         self.bus, self.params, self.model = bus, params, model

@@ -6,8 +6,8 @@ from flightstack.lib.failure_detector.failure_detector import FailureDetector, F
 from flightstack.model.m4 import M4Model
 from flightstack.modules.mixer.config import failure_detector_config
 from flightstack.params import ParamStore
-from flightstack.topics import (ActuatorMotors, ArmingState, HomePosition, NavigatorStatus,
-                                SensorImu, VehicleLandDetected, VehicleState, VehicleStatus)
+from flightstack.topics import (ActuatorMotors, ArmingState, FailureDetectorStatus, HomePosition, NavigatorStatus,
+                                SensorImu, StatusText, VehicleLandDetected, VehicleState, VehicleStatus)
 
 GROUND_CLEARANCE_M = 1.0  # below this height in a landing, contact forces may begin
 
@@ -15,6 +15,9 @@ GROUND_CLEARANCE_M = 1.0  # below this height in a landing, contact forces may b
 class FailureDetectorModule:
     name = "failure_detector"
     rate_hz = 250.0
+    reads = (SensorImu, ActuatorMotors, VehicleStatus, VehicleLandDetected, NavigatorStatus, VehicleState,
+             HomePosition)
+    writes = (FailureDetectorStatus, StatusText)
 
     def __init__(self, bus: Bus, params: ParamStore, model: M4Model, **opts):
         self.bus, self.params, self.model = bus, params, model

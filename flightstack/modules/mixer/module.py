@@ -8,8 +8,8 @@ from flightstack.model.m4 import M4Model
 from flightstack.modules.mixer.config import mixer_config
 from flightstack.modules.mixer.failure_detector import FailureDetectorModule
 from flightstack.params import ParamStore
-from flightstack.topics import (ArmingState, FailureDetectorStatus, NmpcPlan, VehicleLandDetected, VehicleState,
-                                VehicleStatus)
+from flightstack.topics import (ActuatorMotors, ArmingState, ControlAllocatorStatus, FailureDetectorStatus,
+                                JointCommand, NmpcPlan, VehicleLandDetected, VehicleState, VehicleStatus)
 
 __all__ = ["MixerModule", "FailureDetectorModule"]
 
@@ -17,6 +17,8 @@ __all__ = ["MixerModule", "FailureDetectorModule"]
 class MixerModule:
     name = "mixer"
     rate_hz = 250.0
+    reads = (NmpcPlan, VehicleState, FailureDetectorStatus, VehicleStatus, VehicleLandDetected)
+    writes = (ActuatorMotors, ControlAllocatorStatus, JointCommand)
 
     def __init__(self, bus: Bus, params: ParamStore, model: M4Model, **opts):
         self.bus, self.params, self.model = bus, params, model

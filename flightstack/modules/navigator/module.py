@@ -13,19 +13,22 @@ estimator's NED origin, default PX4 SITL home).
 """
 from __future__ import annotations
 
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.lib.geo import LocalProjection
 from flightstack.lib.navigator.activities import NavigatorParams
 from flightstack.lib.navigator.mission_store import MissionStore
 from flightstack.lib.navigator.navigator import Navigator, NavigatorInputs
-from flightstack.topics import (FlightEnvelope, HomePosition, ManualControl, Mission, MissionType, NavigatorCommand,
-                                OffboardSetpoint, StatusText, VehicleLandDetected, VehicleState,
-                                VehicleStatus)
+from flightstack.topics import (FlightEnvelope, HomePosition, ManualControl, Mission, MissionResult, MissionType,
+                                NavigatorCommand, NavigatorStatus, OffboardSetpoint, ReferenceTrajectory,
+                                StatusText, VehicleCommand, VehicleLandDetected, VehicleState, VehicleStatus)
 
 
 class NavigatorModule:
     name = "navigator"
     rate_hz = 20.0
+    reads = (VehicleStatus, VehicleState, VehicleLandDetected, HomePosition, NavigatorCommand, Mission,
+             ManualControl, OffboardSetpoint, FlightEnvelope)
+    writes = (ReferenceTrajectory, NavigatorStatus, MissionResult, StatusText, VehicleCommand, Mission)
 
     def __init__(self, bus, params, model, **opts):
         self.bus, self.params, self.model = bus, params, model

@@ -15,10 +15,10 @@ from flightstack.params import ParamStore
 from flightstack.topics import (ActuatorMotors, ArmingState, FailureDetectorStatus, NmpcPlan,
                                 ReferenceTrajectory, VehicleLandDetected, VehicleState, VehicleStatus)
 
-# M4_NMPC_FAULT -> (fault_info, disturbance observer on top). "effectiveness + observer"
-# (config.disturbance_observer) is not offered: it fixes a stale estimate in isolation but
-# destabilised the full stack at touchdown in stage2-waypoints.
-_FAULT_INFO = (("none", False), ("effectiveness", False), ("disturbance", False))
+# M4_NMPC_FAULT -> fault_info. "effectiveness + observer" (config.disturbance_observer) is
+# not offered: it fixes a stale estimate in isolation but destabilised the full stack at
+# touchdown in stage2-waypoints.
+_FAULT_INFO = ("none", "effectiveness", "disturbance")
 
 
 def config_from_params(params: ParamStore, articulation: str | None = None) -> nmpc_config.NmpcConfig:
@@ -27,8 +27,7 @@ def config_from_params(params: ParamStore, articulation: str | None = None) -> n
         articulation = "full" if int(g("M4_ARTICULATION")) == 1 else "sagittal"
     profile = "agile" if int(g("M4_CONFIG")) == 1 else "fault_tolerant"
     cfg = nmpc_config.make(profile, articulation, N=int(g("M4_NMPC_N")), dt_s=float(g("M4_NMPC_DT")),
-                           fault_info=_FAULT_INFO[int(g("M4_NMPC_FAULT"))][0],
-                           disturbance_observer=_FAULT_INFO[int(g("M4_NMPC_FAULT"))][1],
+                           fault_info=_FAULT_INFO[int(g("M4_NMPC_FAULT"))],
                            weights_scale=float(g("M4_NMPC_W_SCALE")),
                            max_qp_iter=int(g("M4_NMPC_QP_ITER")), deadline_us=int(g("M4_NMPC_DL_US")))
     w = cfg.weights
@@ -42,6 +41,9 @@ def config_from_params(params: ParamStore, articulation: str | None = None) -> n
 class NmpcModule:
     name = "nmpc"
     rate_hz = 100.0
+    reads = (VehicleState, ReferenceTrajectory, FailureDetectorStatus, VehicleStatus, ActuatorMotors,
+             VehicleLandDetected)
+    writes = (NmpcPlan,)
 
     def __init__(self, bus: Bus, params: ParamStore, model: M4Model, **opts):
         """opts: solver ('rti' | 'ipopt'), backend ('auto' | 'native' | 'osqp'), rate_hz,

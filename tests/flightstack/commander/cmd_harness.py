@@ -5,7 +5,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.lib.commander.commander import Commander, CommanderInputs, CommanderParams
 from flightstack.params import ParamStore
 from flightstack.topics import (ActuatorMotors, BatteryStatus, EstimatorStatus, FailureDetectorStatus,

@@ -6,7 +6,7 @@ import pytest
 from dataclasses import replace
 
 from cmd_harness import Timeline
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.topics import ArmingState, NavState
 
 

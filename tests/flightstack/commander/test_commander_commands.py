@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from cmd_harness import Timeline
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.topics import NavState
 
 

@@ -4,7 +4,7 @@ import pytest
 from dataclasses import replace
 
 from cmd_harness import Timeline
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.lib.geo import LocalProjection
 from flightstack.topics import FailsafeAction as A, MissionItem, NavState
 

@@ -1,11 +1,11 @@
-"""custom_mode / base_mode encoding against reference §2.4-2.5, and pymavlink's decoding."""
+"""custom_mode / base_mode encoding as PX4 sets it (get_mavlink_mode_state), and pymavlink's decoding."""
 import pytest
 from pymavlink import mavutil
 
 from flightstack.lib.commander import modes
 from flightstack.topics import NavState
 
-TABLE = [  # nav_state, main, sub, custom_mode (reference §2.5), pymavlink name
+TABLE = [  # nav_state, main, sub, custom_mode (px4_custom_mode.h), pymavlink name
     (NavState.MANUAL, 1, 0, 65536, "MANUAL"),
     (NavState.POSCTL, 3, 0, 196608, "POSCTL"),
     (NavState.AUTO_TAKEOFF, 4, 2, 33816576, "TAKEOFF"),
@@ -30,7 +30,12 @@ def test_base_mode_examples_from_px4():
     assert modes.base_mode_of(NavState.POSCTL, armed=False) == 81
     assert modes.base_mode_of(NavState.AUTO_MISSION, armed=True) == 157
     assert modes.base_mode_of(NavState.AUTO_LOITER, armed=False) == 29
-    assert modes.base_mode_of(NavState.OFFBOARD, armed=True) & 128
+    # OFFBOARD carries AUTO | GUIDED | STABILIZE like the auto modes; MANUAL has MANUAL_INPUT |
+    # STABILIZE on a multicopter.
+    assert modes.base_mode_of(NavState.OFFBOARD, armed=False) == 29
+    assert modes.base_mode_of(NavState.OFFBOARD, armed=True) == 157
+    assert modes.base_mode_of(NavState.MANUAL, armed=False) == 81
+    assert modes.base_mode_of(NavState.MANUAL, armed=True) == 209
 
 
 @pytest.mark.parametrize("main,sub", [(2, 0), (5, 0), (7, 0), (4, 1), (4, 8), (3, 1), (11, 0)])

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from flightstack.bus import Bus
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.lib.geo import LocalProjection
 from flightstack.lib.trajectory.follower import KinematicFollower
 from flightstack.model.m4 import NOMINAL

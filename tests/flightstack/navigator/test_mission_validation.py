@@ -5,7 +5,7 @@ from dataclasses import replace
 import pytest
 
 from nav_harness import ORIGIN, do_item, item_at, square_mission
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.lib.navigator.validation import validate_mission
 from flightstack.params import ParamStore
 from flightstack.topics import MissionItem

@@ -2,7 +2,7 @@
 import numpy as np
 
 from nav_harness import Sim, item_at, square_mission
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.topics import FailsafeAction, ManualControl, NavState, OffboardSetpoint
 
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from nav_harness import ORIGIN, Sim, do_item, item_at, ned, square_mission, wp_ned
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.topics import (HomePosition, MissionItem, MissionResult, NavigatorStatus, NavState,
                                 ReferenceTrajectory, SetpointType)
 

@@ -1,5 +1,7 @@
-"""MAVLink enum values the commander and navigator speak (mavlink common.xml), without
-importing pymavlink into the flight software."""
+"""The MAVLink vocabulary as numbers (common.xml enums and PX4's mode numbering), in one place.
+
+The flight software, the MAVLink endpoint and the SITL all import these; pymavlink is not
+needed to read them, so the flight stack never imports it."""
 
 # MAV_CMD
 NAV_WAYPOINT = 16
@@ -19,6 +21,7 @@ DO_SET_MISSION_CURRENT = 224
 MISSION_START = 300
 COMPONENT_ARM_DISARM = 400
 INJECT_FAILURE = 420
+GET_MESSAGE_INTERVAL = 510
 SET_MESSAGE_INTERVAL = 511
 REQUEST_MESSAGE = 512
 NAV_FENCE_RETURN_POINT = 5000
@@ -100,3 +103,25 @@ MODE_FLAG_STABILIZE_ENABLED = 16
 MODE_FLAG_HIL_ENABLED = 32
 MODE_FLAG_MANUAL_INPUT_ENABLED = 64
 MODE_FLAG_SAFETY_ARMED = 128
+AUTO_MODE_FLAGS = MODE_FLAG_AUTO_ENABLED | MODE_FLAG_GUIDED_ENABLED | MODE_FLAG_STABILIZE_ENABLED
+
+# MAV_TYPE / MAV_AUTOPILOT (HEARTBEAT)
+TYPE_QUADROTOR = 2
+TYPE_GCS = 6
+AUTOPILOT_PX4 = 12
+
+# MAV_STATE (HEARTBEAT.system_status)
+STATE_STANDBY = 3
+STATE_ACTIVE = 4
+STATE_CRITICAL = 5
+
+# PX4 custom_mode = main_mode << 16 | sub_mode << 24 (px4_custom_mode.h)
+MAIN_MANUAL, MAIN_ALTCTL, MAIN_POSCTL, MAIN_AUTO, MAIN_ACRO, MAIN_OFFBOARD, MAIN_STABILIZED = 1, 2, 3, 4, 5, 6, 7
+SUB_AUTO_READY, SUB_AUTO_TAKEOFF, SUB_AUTO_LOITER, SUB_AUTO_MISSION, SUB_AUTO_RTL, SUB_AUTO_LAND = 1, 2, 3, 4, 5, 6
+SUB_AUTO_FOLLOW_TARGET, SUB_AUTO_PRECLAND = 8, 9
+SUB_POSCTL_ORBIT = 1
+
+# PX4 vehicle_status.nav_state numbering (VehicleStatus.msg), including states we do not fly
+NAV_MANUAL, NAV_ALTCTL, NAV_POSCTL, NAV_AUTO_MISSION, NAV_AUTO_LOITER, NAV_AUTO_RTL = 0, 1, 2, 3, 4, 5
+NAV_ACRO, NAV_DESCEND, NAV_TERMINATION, NAV_OFFBOARD, NAV_STAB = 10, 12, 13, 14, 15
+NAV_AUTO_TAKEOFF, NAV_AUTO_LAND, NAV_AUTO_FOLLOW_TARGET, NAV_AUTO_PRECLAND, NAV_ORBIT = 17, 18, 19, 20, 21
