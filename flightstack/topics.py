@@ -405,14 +405,6 @@ class GroundTruth:
     in_contact: bool = False
 
 
-@dataclass(frozen=True)
-class RotorFault:
-    """Plant-side fault injection: effectiveness multiplier per rotor (1 = healthy)."""
-
-    timestamp_us: int
-    effectiveness: np.ndarray  # [4]
-
-
 # ---------------------------------------------------------------------------------------
 # Missions and failure injection
 # ---------------------------------------------------------------------------------------

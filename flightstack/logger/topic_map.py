@@ -202,7 +202,6 @@ TOPICS: tuple[LoggedTopic, ...] = (
     L(t.FailureInjection, "failure_injection",
       "uint16_t unit;uint8_t failure_type;uint8_t instance;double fraction",
       lambda m, c: (m.unit, m.failure_type, m.instance, m.fraction)),
-    L(t.RotorFault, "rotor_fault", "double[4] effectiveness", lambda m, c: tuple(m.effectiveness.tolist())),
     # SITL ground truth (double: the replay comparison runs on these)
     L(t.GroundTruth, "vehicle_local_position_groundtruth", _LPOS_GT,
       lambda m, c: (*m.p_N.tolist(), *m.v_N.tolist(), *m.a_N.tolist(), _yaw(m.q_NB)), _GT_HZ),

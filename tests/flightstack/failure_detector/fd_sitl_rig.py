@@ -9,15 +9,17 @@ import math
 
 import numpy as np
 
+from flightstack import mav_enums as mav
 from flightstack.bus import Bus
+from flightstack.lib.commander.commander import Commander, CommanderInputs, CommanderParams
 from flightstack.lib.geo import LocalProjection
 from flightstack.lib.rotation import quat_to_dcm, quat_to_euler
 from flightstack.model.m4 import NOMINAL, M4Model
 from flightstack.modules.mixer.module import FailureDetectorModule, MixerModule
 from flightstack.params import ParamStore
 from flightstack.scheduler import Scheduler
-from flightstack.topics import (ArmingState, FailureDetectorStatus, GroundTruth, NavState, NmpcPlan, RotorFault,
-                                StatusText, VehicleState, VehicleStatus)
+from flightstack.topics import (ArmingState, FailureDetectorStatus, GroundTruth, NavState, NmpcPlan,
+                                StatusText, VehicleCommand, VehicleState, VehicleStatus)
 
 
 class HoverController:
@@ -77,15 +79,16 @@ class HoverController:
 class Rig:
     def __init__(self, seed: int = 0, params: dict | None = None, model: M4Model = NOMINAL,
                  p0=(0.0, 0.0, -5.0), noise_scale: float = 1.0, fd_model: M4Model | None = None, **ctrl):
-        """fd_model: the failure detector's own model, when it should differ from the plant's."""
+        """fd_model: the failure detector's own model, when it should differ from the plant's.
+        Faults go in as MAV_CMD_INJECT_FAILURE through a real commander core, so they are
+        gated by SYS_FAILURE_EN (on by default here) like on the vehicle."""
         from sitl.lockstep import LockstepRunner
         from sitl.plant import Plant
         from sitl.sensors import SensorConfig, SensorSuite
 
         self.bus = bus = Bus()
         self.params = ParamStore.default()
-        if params:
-            self.params.set_many(params)
+        self.params.set_many({"SYS_FAILURE_EN": 1, **(params or {})})
         self.model = model
         rng = np.random.default_rng(seed)
         self.plant = Plant(model, "full", 0.001)
@@ -96,6 +99,8 @@ class Rig:
         self.fd = self.scheduler.add(FailureDetectorModule(bus, self.params, fd_model or model))
         self.mixer = self.scheduler.add(MixerModule(bus, self.params, model))
         bus.publish(VehicleStatus(0, NavState.AUTO_LOITER, ArmingState.ARMED))
+        # The commander only decodes INJECT_FAILURE here: the rig flies without arming.
+        self.commander = Commander(CommanderParams.from_store(self.params), weight_N=model.weight_N)
         self.runner = LockstepRunner(self.plant, self.sensors, None, bus, self.scheduler, truth_state=True)
         self._fd_sub = bus.subscribe(FailureDetectorStatus, maxlen=100_000)
         self._text_sub = bus.subscribe(StatusText, maxlen=1000)
@@ -104,8 +109,24 @@ class Rig:
         self.texts: list[StatusText] = []
         self.truth_log: list[GroundTruth] = []
 
+    def inject_slow(self, rotor: int, lost_fraction: float) -> int:
+        """INJECT_FAILURE motor SLOW (rotor 1-based loses `lost_fraction` of its thrust) through
+        the commander; the accepted FailureInjection goes on the bus for the SITL to apply.
+        Returns the MAV_RESULT."""
+        now = self.plant.time_us
+        cmd = VehicleCommand(now, mav.INJECT_FAILURE, param1=mav.FAILURE_UNIT_SYSTEM_MOTOR,
+                             param2=mav.FAILURE_TYPE_SLOW, param3=rotor, param5=lost_fraction)
+        out = self.commander.step(now, CommanderInputs(commands=(cmd,)))
+        for f in out.failures:
+            self.bus.publish(f)
+        return out.acks[0].result
+
     def set_effectiveness(self, eff) -> None:
-        self.bus.publish(RotorFault(self.plant.time_us, np.asarray(eff, dtype=float)))
+        """Each rotor's thrust effectiveness (1 healthy, 0 lost), one INJECT_FAILURE per change."""
+        for i, e in enumerate(eff):
+            if e != self.runner.effectiveness[i]:
+                result = self.inject_slow(i + 1, 1.0 - float(e))
+                assert result == mav.RESULT_ACCEPTED, f"INJECT_FAILURE refused ({result})"
 
     def run(self, duration_s: float) -> None:
         self.runner.run(duration_s)

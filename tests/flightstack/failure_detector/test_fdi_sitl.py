@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from flightstack.model.m4 import NOMINAL
-from mixer_sitl_helpers import Rig
+from fd_sitl_rig import Rig
 
 
 def _loss(text):
@@ -208,3 +208,23 @@ def test_sudden_partial_loss_is_flagged_within_0_3_s_and_estimated_within_0_05(r
     assert t_flag is not None and t_flag - 1.0 <= 0.3
     assert all(s.motor_failure_mask in (0, 1 << rotor) for s in rig.fd_log)
     assert abs(rig.fd_at(2.0).effectiveness[rotor] - (1.0 - lost)) < 0.05
+
+
+def test_injection_goes_through_the_commander_and_is_gated_by_sys_failure_en():
+    """The rig has no back door into the plant: with SYS_FAILURE_EN = 0 the commander refuses
+    the INJECT_FAILURE and the rotor keeps all of its thrust."""
+    from flightstack import mav_enums as mav
+    from flightstack.lib.commander.commander import CommanderParams
+
+    rig = Rig(seed=0, params={"SYS_FAILURE_EN": 0})
+    try:
+        assert rig.inject_slow(4, 1.0) == mav.RESULT_DENIED
+        rig.run(0.05)
+        assert rig.runner.effectiveness.tolist() == [1.0, 1.0, 1.0, 1.0]
+        rig.params.set("SYS_FAILURE_EN", 1)
+        rig.commander.set_params(CommanderParams.from_store(rig.params))
+        assert rig.inject_slow(4, 0.25) == mav.RESULT_ACCEPTED
+        rig.run(0.05)
+        assert rig.runner.effectiveness.tolist() == [1.0, 1.0, 1.0, 0.75]
+    finally:
+        rig.close()

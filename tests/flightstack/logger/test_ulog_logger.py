@@ -178,7 +178,7 @@ def test_every_mapped_topic_packs(tmp_path):
         t.ControlAllocatorStatus(ts), t.FailureDetectorStatus(ts), t.VehicleStatus(ts),
         t.VehicleCommand(ts, 22), t.VehicleCommandAck(ts, 22, 0), t.HomePosition(ts, 47.39, 8.54, 488.0),
         t.VehicleLandDetected(ts), t.MissionResult(ts), t.ManualControl(ts), t.OffboardSetpoint(ts),
-        t.BatteryStatus(ts, 24.0, 10.0, 0.9), t.GcsHeartbeat(ts), t.RotorFault(ts, np.ones(4)),
+        t.BatteryStatus(ts, 24.0, 10.0, 0.9), t.GcsHeartbeat(ts),
         t.Mission(ts, 0, (t.MissionItem(0, 6, 16),)), t.FailureInjection(ts, 101, 1, 4),
         t.NavigatorStatus(ts), t.NavigatorCommand(ts, 22), t.FlightEnvelope(ts, 1.05),
     ]
