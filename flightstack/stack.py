@@ -23,30 +23,32 @@ def articulation_of(params: ParamStore) -> str:
     return ARTICULATIONS[int(params.get("M4_ARTICULATION"))]
 
 
+def module_classes(truth_state: bool = False) -> list[type]:
+    """The flight-stack modules in data (run) order; truth_state leaves the estimator out."""
+    # Imported here so a missing optional dependency names the module that needs it.
+    from flightstack.modules.commander.module import CommanderModule
+    from flightstack.modules.envelope.module import EnvelopeModule
+    from flightstack.modules.estimator.module import EstimatorModule
+    from flightstack.modules.mixer.module import FailureDetectorModule, MixerModule
+    from flightstack.modules.navigator.module import NavigatorModule
+    from flightstack.modules.nmpc.module import NmpcModule
+
+    first = [] if truth_state else [EstimatorModule]
+    return first + [FailureDetectorModule, EnvelopeModule, CommanderModule, NavigatorModule, NmpcModule, MixerModule]
+
+
 class FlightStack:
-    """Builds the modules. `truth_state=True` leaves the estimator out: the SITL then
-    publishes VehicleState from ground truth (to measure what estimation costs)."""
+    """Builds the modules; each is also an attribute named after it (stack.mixer ...).
+    `truth_state=True` leaves the estimator out: the SITL then publishes VehicleState from
+    ground truth (to measure what estimation costs)."""
 
     def __init__(self, bus: Bus, params: ParamStore, model: M4Model | None = None,
                  truth_state: bool = False, storage_dir: str | None = None, profile: bool = False):
-        # Imported here so a missing optional dependency names the module that needs it.
-        from flightstack.modules.commander.module import CommanderModule
-        from flightstack.modules.envelope.module import EnvelopeModule
-        from flightstack.modules.estimator.module import EstimatorModule
-        from flightstack.modules.mixer.module import FailureDetectorModule, MixerModule
-        from flightstack.modules.navigator.module import NavigatorModule
-        from flightstack.modules.nmpc.module import NmpcModule
-
         self.bus = bus
         self.params = params
         self.model = model or model_for(params)
         self.scheduler = Scheduler(profile=profile)
-        add = self.scheduler.add
-        if not truth_state:
-            self.estimator = add(EstimatorModule(bus, params, self.model))
-        self.failure_detector = add(FailureDetectorModule(bus, params, self.model))
-        self.envelope = add(EnvelopeModule(bus, params, self.model, articulation=articulation_of(params)))
-        self.commander = add(CommanderModule(bus, params, self.model))
-        self.navigator = add(NavigatorModule(bus, params, self.model, storage_dir=storage_dir))
-        self.nmpc = add(NmpcModule(bus, params, self.model, articulation=articulation_of(params)))
-        self.mixer = add(MixerModule(bus, params, self.model))
+        art = articulation_of(params)
+        opts = {"navigator": {"storage_dir": storage_dir}, "nmpc": {"articulation": art}, "envelope": {"articulation": art}}
+        for cls in module_classes(truth_state):
+            setattr(self, cls.name, self.scheduler.add(cls(bus, params, self.model, **opts.get(cls.name, {}))))

@@ -69,6 +69,11 @@ def cmd_bench(a) -> int:
     return 0
 
 
+def cmd_wiring(a) -> int:
+    from sitl.wiring import wiring_cli
+    return wiring_cli(truth_state=a.truth_state)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="m4", description="M4 flight stack: SITL, scenarios, ground-station tools")
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -116,6 +121,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("name", nargs="?", default="all")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("wiring", help="print which module reads and writes each topic (declared wiring)")
+    p.add_argument("--truth-state", action="store_true", help="the graph without the estimator")
+    p.set_defaults(func=cmd_wiring)
 
     for mod in ("mavlink.cli", "sitl.campaign.cli"):  # each area registers its own commands
         __import__(mod, fromlist=["register"]).register(sub)
