@@ -538,7 +538,7 @@ class MavlinkEndpoint:
     def _open_tlog(tlog):
         if tlog is None or not isinstance(tlog, str):
             return tlog
-        from flightstack.logger.tlog import TlogWriter
+        from mavlink.tlog import TlogWriter
         return TlogWriter(tlog)
 
     def _sysid(self) -> int:

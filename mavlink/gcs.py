@@ -294,7 +294,7 @@ class GcsClient:
             got = None
             for _ in range(self.retries):
                 mav.mission_request_int_send(self.target_system, self.target_component, seq, mission_type)
-                got = self.recv(lambda m: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ACK")
+                got = self.recv(lambda m, seq=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ACK")
                                 and self._from_vehicle(m) and self._for_me(m)
                                 and (m.get_type() == "MISSION_ACK" or m.seq == seq), self.timeout_s)
                 if got is not None:

@@ -13,7 +13,7 @@ from flightstack.topics import MissionResult, VehicleStatus
 
 
 def _gcs_messages(path: str, vehicle_sysid: int = 1):
-    from flightstack.logger.tlog import read_tlog
+    from mavlink.tlog import read_tlog
     gcs, vehicle_reached, vehicle_complete = [], set(), False
     for t_us, m in read_tlog(path):
         typ = m.get_type()

@@ -1,7 +1,6 @@
-"""Flight logs: ULog (PX4 format) from the bus, .tlog from the MAVLink links, tolerant reading."""
+"""Flight logs: ULog (PX4 format) from the bus, tolerant reading. (The MAVLink links' .tlog
+lives with them, in mavlink/tlog.py.)"""
 from flightstack.logger.reader import UlogRead, UlogReadError, UlogReadWarning, read_ulog
-from flightstack.logger.tlog import TlogWriter, read_tlog
 from flightstack.logger.ulog_logger import UlogLogger
 
-__all__ = ["UlogLogger", "TlogWriter", "read_tlog", "read_ulog", "UlogRead", "UlogReadError",
-           "UlogReadWarning"]
+__all__ = ["UlogLogger", "read_ulog", "UlogRead", "UlogReadError", "UlogReadWarning"]

@@ -132,7 +132,7 @@ class UlogRead:
             d = self.dataset("mission_item")
         except KeyError:
             return []
-        out, items, key = [], [], None
+        out, items, key, expected = [], [], None, 0
         for i in range(len(d["timestamp"])):
             k = (int(d["timestamp"][i]), int(d["mission_id"][i]), int(d["mission_type"][i]))
             if key is not None and (k != key or len(items) == expected):

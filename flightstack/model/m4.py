@@ -40,7 +40,7 @@ code builds numpy values (allocator, plant, tests) and CasADi expressions (the N
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 

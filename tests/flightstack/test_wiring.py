@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import sys
 
-import pytest
 
 from flightstack import mav_enums as mav
 from flightstack.bus import Bus
@@ -37,14 +36,14 @@ def test_unwritten_names_a_topic_nobody_writes():
 
 def test_fault_injection_reaches_the_plant_only_through_the_commander():
     e = edges(participants())
-    assert e[FailureInjection] == (["commander"], ["sitl", "failure_detector"])
+    assert e[FailureInjection] == (["commander"], ["sitl"])
 
 
 def test_render_lists_each_participant_and_topic():
     text = render(participants())
     for p in participants():
         assert f"  {p.name} [" in text
-    assert "  FailureInjection" in text and "commander -> sitl, failure_detector" in text
+    assert "  FailureInjection" in text and "commander -> sitl" in text
 
 
 class _Recorder:

@@ -7,7 +7,7 @@ import struct
 import numpy as np
 
 from flightstack.topics import GcsHeartbeat, ManualControl, Mission, MissionItem, OffboardSetpoint
-from mavlink.dialect import MAV, ProtocolVersion, payload_bytes
+from mavlink.dialect import ProtocolVersion, payload_bytes
 from mavlink.streams.info import CAPABILITIES
 
 
@@ -116,7 +116,7 @@ def test_set_message_interval_is_per_link(running):
         t = running.now_us
         running.bus.publish(ActuatorMotors(t, np.full(4, 14.7), np.array([0.5, 0.5, math.nan, 0.5]),
                                            np.array([1500, 1500, math.nan, 1500.0])))
-        running.run_until(lambda: running.now_us > t, 1)
+        running.run_until(lambda t=t: running.now_us > t, 1)
     m = gcs.recv(lambda m: m.get_type() == "ACTUATOR_OUTPUT_STATUS", 2)
     assert m is not None and m.active == 4 and m.actuator[:4] == [1500.0, 1500.0, 900.0, 1500.0]
     assert api.recv(lambda m: m.get_type() == "ACTUATOR_OUTPUT_STATUS", 0.5) is None

@@ -98,7 +98,7 @@ def test_fuzz_both_links(harness):
             for f in frames[name][start:start + BATCH]:
                 tx.sendto(f, ("127.0.0.1", ports[name]))
         want = start + BATCH
-        h.run_until(lambda: all(h.ep.links[n].udp.counters["rx_datagrams"] >= want for n in ports), 10)
+        h.run_until(lambda want=want: all(h.ep.links[n].udp.counters["rx_datagrams"] >= want for n in ports), 10)
         h.step(30)  # 0.3 s of sim time per batch: ~9 s in all
         for name, c in (("gcs", watch_gcs), ("api", watch_api)):
             while (m := c.conn.recv_match(blocking=False)) is not None:

@@ -4,7 +4,7 @@ import pytest
 
 from flightstack.lib.commander.modes import custom_mode_name as mode_name
 from flightstack.lib.commander.modes import nav_state_modes, parse_mode_name
-from flightstack.topics import ArmingState, NavState, VehicleStatus
+from flightstack.topics import ArmingState, NavState
 from mavlink.link import _mavutil
 
 # nav_state -> (custom_mode, base_mode disarmed, name) as PX4 SITL sends them

@@ -125,7 +125,7 @@ def test_bus_mission_updates_the_served_copy(harness):
 
 
 def test_tlog_marks_direction(tmp_path):
-    from flightstack.logger.tlog import read_tlog
+    from mavlink.tlog import read_tlog
     from mav_harness import Harness
     path = str(tmp_path / "flight.tlog")
     h = Harness()

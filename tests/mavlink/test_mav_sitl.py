@@ -191,7 +191,7 @@ def test_mavproxy_flies_a_waypoint_file(sitl, tmp_path):
 def test_tlog_records_both_directions(sitl):
     _, _, logs = sitl
     time.sleep(1.0)  # the tlog flushes every 0.5 s
-    from flightstack.logger.tlog import read_tlog
+    from mavlink.tlog import read_tlog
     types = set()
     try:
         for _, m in read_tlog(str(logs / "flight.tlog")):

@@ -1,6 +1,5 @@
 """Lockstep runner with the real plant, sensors, battery, bus and scheduler."""
 import numpy as np
-import pytest
 
 from flightstack.bus import Bus
 from flightstack.lib.geo import LocalProjection

@@ -3,7 +3,6 @@ the failsafes that bring the robot home (data-link loss, geofence, critical batt
 import math
 
 import numpy as np
-import pytest
 
 from flightstack.lib.mission_files import load_mission_file
 from flightstack.topics import GcsHeartbeat, GroundTruth, VehicleStatus

@@ -25,7 +25,8 @@ def test_10000_random_feasible_demands_are_met_exactly():
     alloc = ControlAllocator()
     worst = 0.0
     for k in range(10_000):
-        B = _random_posture(rng) if k % 4 == 0 else B
+        if k % 4 == 0:
+            B = _random_posture(rng)
         # Random effectiveness bounds on some rotors; a demand some thrust vector inside them makes.
         eta = np.where(rng.random(4) < 0.3, rng.uniform(0.2, 1.0, 4), 1.0)
         t_max = eta * T_MAX

@@ -80,9 +80,8 @@ class Timeline:
     def step(self):
         self.now_us += TICK_US
         t = self.now_us
-        hb = None
         if self.gcs and (self._last_hb is None or t - self._last_hb >= 1_000_000):
-            hb = self._last_hb = t
+            self._last_hb = t
         of = []
         if self.offboard_rate_hz > 0 and t >= self._of_next_us:
             from flightstack.topics import OffboardSetpoint

@@ -1,5 +1,4 @@
 """Campaign files: deterministic expansion, and bad files refused before any run starts."""
-import os
 from pathlib import Path
 
 import pytest

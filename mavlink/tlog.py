@@ -16,6 +16,8 @@ import threading
 import time
 from typing import Iterator
 
+from mavlink.link import _mavutil
+
 _TIME = struct.Struct(">Q")
 
 
@@ -75,8 +77,7 @@ def read_tlog(path: str, include_bad: bool = False) -> Iterator[tuple[int, objec
     """(time_us, pymavlink message) for every frame, through pymavlink's own tlog reader
     (so what MAVProxy recorded parses the same way). `msg._link` holds the two low bits;
     BAD_DATA frames are skipped unless asked for."""
-    from pymavlink import mavutil
-
+    mavutil = _mavutil()
     if not os.path.exists(path):
         raise FileNotFoundError(f"no such tlog: {path}")
     conn = mavutil.mavlink_connection(path, robust_parsing=True)

@@ -9,7 +9,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav2
 
-from flightstack.logger import TlogWriter, read_tlog
+from mavlink.tlog import TlogWriter, read_tlog
 
 
 def _packer(sysid, compid):
