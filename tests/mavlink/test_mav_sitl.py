@@ -6,6 +6,7 @@ The SITL runs with $M4_MAVLINK_PORT_OFFSET so it never talks to another SITL on 
 machine; otherwise it is exactly what a user starts."""
 import os
 import subprocess
+import sys
 import threading
 import time
 
@@ -17,7 +18,8 @@ from mavlink.gcs import GcsClient, GcsRefused
 from mav_harness import FENCE, RALLY, square
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-BIN = os.path.join(ROOT, ".venv", "bin")
+BIN = os.path.dirname(sys.executable)  # the environment running the tests (MAVProxy's script)
+M4 = [sys.executable, "-m", "sitl.cli"]  # the m4 command of the code under test
 
 
 def _free_offset() -> int:
@@ -38,8 +40,7 @@ def _fields(it):
 def sitl(tmp_path_factory):
     logs = tmp_path_factory.mktemp("sitl")
     env = dict(os.environ, M4_MAVLINK_PORT_OFFSET=str(OFFSET))
-    m4 = os.path.join(BIN, "m4")
-    cmd = [m4, "sitl", "--speed", "1", "--duration", "600", "--log-dir", str(logs)]
+    cmd = [*M4, "sitl", "--speed", "1", "--duration", "600", "--log-dir", str(logs)]
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     gcs = GcsClient(f"udpin:127.0.0.1:{GCS_REMOTE}", sysid=255, compid=190, timeout_s=1.0)
     try:
@@ -180,8 +181,8 @@ def test_mavproxy_flies_a_waypoint_file(sitl, tmp_path):
     # messages from it).
     tlogs = sorted(tmp_path.rglob("*.tlog"))
     assert tlogs, "MAVProxy wrote no tlog"
-    rep = subprocess.run([os.path.join(BIN, "m4"), "replay", str(tlogs[0]), "--json",
-                          "--out", str(tmp_path / "runs")], capture_output=True, text=True, timeout=300)
+    rep = subprocess.run([*M4, "replay", str(tlogs[0]), "--json",
+                          "--out", str(tmp_path / "runs")], cwd=ROOT, capture_output=True, text=True, timeout=300)
     import json
     report = json.loads(rep.stdout.strip().splitlines()[-1])
     assert report["mission_complete"] and {0, 1} <= set(report["reached"]), rep.stderr[-2000:]

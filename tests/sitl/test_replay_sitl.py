@@ -2,6 +2,7 @@
 journal holds every inbound command and parameter change at its simulated time."""
 import os
 import subprocess
+import sys
 
 from mavlink.gcs import GcsClient
 from sitl.replay import replay_folder
@@ -17,7 +18,7 @@ def _free_offset() -> int:
 def test_sitl_session_replays_bit_for_bit(tmp_path):
     off = _free_offset()
     logs = tmp_path / "session"
-    proc = subprocess.Popen([os.path.join(ROOT, ".venv", "bin", "m4"), "sitl", "--speed", "1", "--duration", "10",
+    proc = subprocess.Popen([sys.executable, "-m", "sitl.cli", "sitl", "--speed", "1", "--duration", "10",
                              "--log-dir", str(logs)], cwd=ROOT, env=dict(os.environ, M4_MAVLINK_PORT_OFFSET=str(off)),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     gcs = GcsClient(f"udpin:127.0.0.1:{14550 + off}", sysid=255, compid=190, timeout_s=1.0)

@@ -6,7 +6,7 @@ Every planned and applied input stays inside its limits."""
 import numpy as np
 import pytest
 
-from bench.nmpc import closed_loop, errors
+from sitl.nmpc_rig import closed_loop, errors
 from flightstack.lib.nmpc import config as nmpc_config
 from flightstack.lib.nmpc.controller import NmpcController
 from flightstack.model.m4 import NOMINAL

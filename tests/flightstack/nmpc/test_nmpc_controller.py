@@ -5,7 +5,7 @@ import os
 import numpy as np
 import pytest
 
-from bench.nmpc import hover_reference
+from sitl.nmpc_rig import hover_reference
 from flightstack.lib.nmpc import codegen
 from flightstack.lib.nmpc import config as nmpc_config
 from flightstack.lib.nmpc.controller import NmpcController, sample_reference

@@ -4,7 +4,7 @@ roll/pitch favoured), which translates mostly by thrust vectoring instead of til
 import numpy as np
 import pytest
 
-from bench.nmpc import closed_loop
+from sitl.nmpc_rig import closed_loop
 from flightstack.lib.nmpc import config as nmpc_config
 from flightstack.lib.nmpc.controller import NmpcController, sample_reference
 from flightstack.lib.nmpc.ocp import HorizonReference, Ocp

@@ -1,0 +1,108 @@
+"""The NMPC alone in closed loop on the pybullet plant: hover, optionally lose a rotor, record
+per-tick states and solve times. What the NMPC tests fly and `m4 bench nmpc` times.
+
+The NMPC flies on the true state; the plant gets NmpcPlan.T as motor commands (no mixer)
+and the plan's joint accelerations.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flightstack.lib.nmpc.controller import NmpcController
+from flightstack.lib.rotation import quat_to_euler
+from flightstack.model.m4 import NOMINAL, M4Model
+from flightstack.topics import ReferenceTrajectory, VehicleState
+from sitl.plant import Plant
+
+HOVER_P_N = np.array([0.0, 0.0, -5.0])
+
+
+def hover_reference(p_N=HOVER_P_N, yaw: float = 0.0) -> ReferenceTrajectory:
+    return ReferenceTrajectory(0, np.array([0]), np.asarray(p_N, dtype=float)[None, :], np.zeros((1, 3)),
+                               np.array([yaw]))
+
+
+def vehicle_state(gt, now_us: int) -> VehicleState:
+    return VehicleState(now_us, now_us, gt.p_N, gt.v_N, gt.q_NB, gt.w_B, phi=gt.phi, psi=gt.psi,
+                        phi_rate=gt.phi_rate, psi_rate=gt.psi_rate)
+
+
+@dataclass
+class Flight:
+    """Per-NMPC-tick records of one closed-loop flight."""
+
+    t_s: list = field(default_factory=list)
+    p_N: list = field(default_factory=list)
+    euler: list = field(default_factory=list)
+    w_B: list = field(default_factory=list)
+    plans: list = field(default_factory=list)
+    solve_ms: list = field(default_factory=list)
+
+    def arrays(self) -> dict:
+        return {"t_s": np.array(self.t_s), "p_N": np.array(self.p_N), "euler": np.array(self.euler),
+                "w_B": np.array(self.w_B), "solve_ms": np.array(self.solve_ms)}
+
+
+def closed_loop(controller: NmpcController, articulation: str = "full", rotor: int | None = 4,
+                t_fault_s: float = 0.5, duration_s: float = 4.0, rate_hz: float = 100.0,
+                lost_fraction: float = 1.0, tell_effectiveness: bool = True, model: M4Model = NOMINAL,
+                shadows: tuple = (), shadow_every: int = 10, reference: ReferenceTrajectory | None = None) -> Flight:
+    """Hover at HOVER_P_N on the pybullet plant, lose `lost_fraction` of rotor `rotor`
+    (1-based) at t_fault_s. The NMPC flies on the true state; the plant gets NmpcPlan.T as
+    motor commands (no mixer) and the plan's joint accelerations. With tell_effectiveness the
+    controller is given the true effectiveness (GroundTruth.effectiveness). `shadows` are
+    extra controllers solving the same states every `shadow_every` ticks (timing only)."""
+    ref = reference if reference is not None else hover_reference()
+    flight = Flight()
+    shadow_ms: list[list[float]] = [[] for _ in shadows]
+    period = int(round(1000 / rate_hz))
+    with Plant(model, articulation=articulation, dt_s=0.001) as plant:
+        th = model.hover_thrust_N
+        plant.reset(p_N=HOVER_P_N, on_ground=False, T_N=[th] * 4)
+        plant.set_motor_thrusts([th] * 4)
+        tick = 0
+        for step in range(int(round(duration_s * 1000))):
+            now_us = step * 1000
+            if rotor is not None and step == int(round(t_fault_s * 1000)):
+                eff = np.ones(4)
+                eff[rotor - 1] = 1.0 - lost_fraction
+                plant.set_effectiveness(eff)
+            if step % period == 0:
+                gt = plant.truth()
+                st = vehicle_state(gt, now_us)
+                eff = gt.effectiveness if tell_effectiveness else None
+                t0 = time.perf_counter()
+                plan = controller.step(now_us, st, ref, eff, True)
+                flight.solve_ms.append(1e3 * (time.perf_counter() - t0))
+                if tick % shadow_every == 0:
+                    for i, sh in enumerate(shadows):
+                        t1 = time.perf_counter()
+                        sh.step(now_us, st, ref, eff, True)
+                        shadow_ms[i].append(1e3 * (time.perf_counter() - t1))
+                tick += 1
+                plant.set_motor_thrusts(plan.T)
+                plant.set_joint_accelerations(plan.phi_acc, plan.psi_acc)
+                flight.t_s.append(now_us * 1e-6)
+                flight.p_N.append(np.array(gt.p_N))
+                flight.euler.append(quat_to_euler(gt.q_NB))
+                flight.w_B.append(np.array(gt.w_B))
+                flight.plans.append(plan)
+            plant.step()
+    flight.shadow_ms = shadow_ms
+    return flight
+
+
+def errors(flight: Flight, t_fault_s: float, p_ref=HOVER_P_N) -> dict:
+    a = flight.arrays()
+    after = a["t_s"] >= t_fault_s
+    p, eul, w = a["p_N"][after], a["euler"][after], a["w_B"][after]
+    return {
+        "altitude_loss_m": float(max(0.0, (p[:, 2] - p_ref[2]).max())),
+        "max_tilt_deg": float(np.degrees(np.abs(eul[:, :2]).max())),
+        "max_pos_err_m": float(np.linalg.norm(p - p_ref, axis=1).max()),
+        "rms_pos_err_m": float(np.sqrt(np.mean(np.sum((p - p_ref) ** 2, axis=1)))),
+        "final_yaw_rate_rad_s": float(abs(w[-1, 2])),
+    }
