@@ -35,28 +35,17 @@ import numpy as np
 DEFAULT_RUNNER = "sitl.scenarios.runner:run_case"
 SPECIAL_KEYS = ("scenario", "seed")  # not scenario overrides: which scenario, which seed
 
-# Used only when the scenario schema (sitl.scenarios.schema.validate_key) is not importable.
-FALLBACK_KEYS = ("duration_s", "articulation", "config", "truth_state", "takeoff_alt_m",
-                 "sensor_noise_scale", "fault.rotor", "fault.time_s", "fault.lost_fraction",
-                 "wind.N", "wind.north_m_s", "wind.east_m_s", "turn.angle_deg", "turn.speed_m_s")
-
 
 class CampaignError(ValueError):
     """A campaign file that cannot be run; the message names the file and the key."""
 
 
 def validate_key(key: str) -> None:
-    """Raise CampaignError for a key the scenario runner would not understand. Asks the
-    scenario schema when it is there, else the explicit list above."""
+    """Raise CampaignError for a key the scenario runner would not understand (the scenario
+    schema's override keys)."""
     if key in SPECIAL_KEYS:
         return
-    try:
-        from sitl.scenarios.schema import validate_key as schema_validate
-    except ImportError:
-        if key not in FALLBACK_KEYS and not key.startswith("params."):
-            raise CampaignError(f"unknown scenario parameter {key!r} "
-                                f"(known: {', '.join(FALLBACK_KEYS)}, params.NAME)") from None
-        return
+    from sitl.scenarios.schema import validate_key as schema_validate
     try:
         schema_validate(key)
     except ValueError as e:
@@ -66,10 +55,7 @@ def validate_key(key: str) -> None:
 def validate_run(scenario: str, overrides: dict[str, Any], _cache: dict | None = None) -> None:
     """Dry-run the overrides against the scenario (loads and applies, flies nothing), so a
     value the scenario refuses (rotor 5, a fraction of 1.5) stops the campaign up front."""
-    try:
-        from sitl.scenarios import schema
-    except ImportError:
-        return
+    from sitl.scenarios import schema
     cache = {} if _cache is None else _cache
     try:
         if scenario not in cache:
@@ -260,10 +246,30 @@ def load(path: str) -> Campaign:
     return parse(data, str(p), text)
 
 
+def validate_axes(camp: Campaign, cache: dict | None = None) -> None:
+    """Every axis against every scenario it sweeps: each listed value and both ends of a
+    range must be something the runner can apply (a turn axis needs a turn scenario, a
+    fraction stays in [0, 1], a rotor exists), whatever the draws happen to be."""
+    cache = {} if cache is None else cache
+    scen_dim = next((d for d in camp.dims if d.key == "scenario"), None)
+    scenarios = scen_dim.values if scen_dim is not None else (camp.scenario,)
+    for d in camp.dims:
+        if d.key in SPECIAL_KEYS:
+            continue
+        values = (d.lo, d.hi) if d.kind == "uniform" else d.values
+        for scenario in scenarios:
+            for v in values:
+                try:
+                    validate_run(scenario, {d.key: v}, cache)
+                except CampaignError as e:
+                    raise CampaignError(f"{camp.source}: [sweep] {d.key!r} = {v!r} on {scenario}: {e}") from None
+
+
 def validate_plan(camp: Campaign, plan: list[RunSpec]) -> None:
-    """Every run's values against its scenario, before the first run starts."""
+    """Every axis, then every run's values against its scenario, before the first run starts."""
     seen: set[str] = set()
     cache: dict = {}
+    validate_axes(camp, cache)
     for spec in plan:
         sig = json.dumps(spec.overrides, sort_keys=True)
         if sig in seen:

@@ -105,3 +105,21 @@ def test_example_campaigns_are_valid():
         plan = c.expand()
         validate_plan(c, plan)
         assert len(plan) == c.runs
+
+
+@pytest.mark.parametrize("axis,value,why", [
+    ("fault.lost_fraction", '{min = 0.5, max = 1.5}', "outside"),  # draws may miss 1.5; the axis does not
+    ("turn.angle_deg", "[30, 60]", "flies no turn"),  # a hover has no turn to apply it to
+    ("wind.north_m_s", "[5, 45]", "outside"),
+    ("fault.rotor", "[0, 1]", "rotors 1..4"),
+])
+def test_an_axis_the_runner_cannot_apply_is_refused_before_any_run(tmp_path, monkeypatch, axis, value, why):
+    marker = tmp_path / "marker"
+    monkeypatch.setenv("M4_TEST_MARKER", str(marker))
+    f = tmp_path / "c.toml"
+    f.write_text(f'[campaign]\nname = "bad"\nscenario = "stage2-hover"\nruns = 3\nseed = 2\n'
+                 f'runner = "{RUNNERS}:touch"\n[sweep]\n"{axis}" = {value}\n')
+    with pytest.raises(CampaignError, match=why) as e:
+        run_campaign(str(f), out_dir=tmp_path / "out", workers=1, progress=False)
+    assert str(f) in str(e.value) and axis in str(e.value)
+    assert not marker.exists() and not (tmp_path / "out" / "results.csv").exists()

@@ -79,3 +79,64 @@ def test_turn_floor_and_polyline_distance():
     poly = np.array([[0.0, 0, 0], [10, 0, 0], [10, 10, 0]])
     assert point_to_polyline(np.array([5.0, 2, 0]), poly) == pytest.approx(2.0)
     assert point_to_polyline(np.array([12.0, 5, 0]), poly) == pytest.approx(2.0)
+
+
+HOVER = '[scenario]\nname="x"\n'
+
+
+@pytest.mark.parametrize("body,key,why", [
+    # a fault schedule that overlaps itself or names a rotor twice at one time
+    (HOVER + "[[fault]]\ntime_s=2\nrotor=4\n[[fault]]\ntime_s=2\nrotor=4\nlost_fraction=0.5\n",
+     "fault[1].time_s", "rotor 4 already fails at 2 s (fault[0])"),
+    (HOVER + "[[fault]]\ntime_s=[1, 3]\nrotor=2\n[[fault]]\ntime_s=2.5\nrotor=2\n",
+     "fault[1].time_s", "rotor 2 already fails at 1..3 s"),
+    ('[scenario]\nname="x"\nkind="waypoints"\n[waypoints]\npoints_N=[[0,0,-5],[5,0,-5]]\n'
+     "[[fault]]\nat_waypoint=2\nrotor=1\n[[fault]]\nat_waypoint=2\nrotor=1\n",
+     "fault[1].at_waypoint", "already fails at waypoint 2"),
+    # wind or turbulence outside what the model supports
+    (HOVER + "[wind]\nN=[45, 0, 0]\n", "wind.N[0]", "steady wind per axis"),
+    (HOVER + "[wind]\ngust_std_m_s=1.5\n", "wind.gust_std_m_s", "turbulence is not modelled"),
+    # a rotor that does not exist, a fraction outside [0, 1]
+    (HOVER + "[[fault]]\ntime_s=1\nrotor=0\n", "fault[0].rotor", "rotors 1..4"),
+    (HOVER + "[[fault]]\ntime_s=1\nlost_fraction=-0.2\n", "fault[0].lost_fraction", "outside [0.0, 1.0]"),
+    (HOVER + "[[fault]]\ntime_s=1\nrotor=2.5\n", "fault[0].rotor", "integer"),
+    (HOVER + "truth_state=1\n", "scenario.truth_state", "true or false"),
+])
+def test_bad_schedules_and_settings_are_refused_naming_key_and_file(tmp_path, body, key, why):
+    path = _write(tmp_path, body)
+    with pytest.raises(ScenarioError) as e:
+        schema.load(path)
+    assert key in str(e.value) and path in str(e.value) and why in str(e.value)
+
+
+def test_faults_on_different_rotors_at_one_time_are_a_valid_schedule(tmp_path):
+    s = schema.load(_write(tmp_path, HOVER + "[[fault]]\ntime_s=2\nrotor=1\n[[fault]]\ntime_s=2\nrotor=3\n"))
+    assert [(f.rotor, f.time_s) for f in s.faults] == [(1, 2.0), (3, 2.0)]
+
+
+def test_an_override_that_breaks_the_schedule_or_the_model_is_refused(tmp_path):
+    path = _write(tmp_path, HOVER + "[[fault]]\ntime_s=2\nrotor=1\n[[fault]]\ntime_s=2\nrotor=3\n")
+    s = schema.load(path)
+    with pytest.raises(ScenarioError, match=r"fault\[1\].time_s: rotor 2 already fails") as e:
+        schema.apply_overrides(s, {"fault.rotor": 2})  # both faults on rotor 2 at t = 2
+    assert path in str(e.value)
+    for key, v, why in [("wind.north_m_s", 31.0, "outside"), ("wind.N", [0, 0, -40], "steady wind"),
+                        ("turn.angle_deg", 45, "flies no turn"), ("fault.lost_fraction", 1.2, "outside"),
+                        ("truth_state", "maybe", "true or false")]:
+        with pytest.raises(ScenarioError, match=why) as e:
+            schema.apply_overrides(s, {key: v})
+        assert key in str(e.value) and path in str(e.value)
+
+
+def test_one_table_drives_parse_overrides_and_the_toml_writer():
+    # every overridable plain key is a row of KEYS, and the writer emits every row of the
+    # sections it writes: a scenario written out and read back is the same scenario
+    assert set(schema.OVERRIDE_KEYS) >= {k.override for k in schema.KEYS if k.override}
+    s = schema.apply_overrides(schema.load("agile-90"), {"turn.angle_deg": 75.0, "wind.east_m_s": -3.0,
+                                                         "truth_state": "true"})
+    d = schema.to_toml_dict(s)
+    for k in schema.KEYS:
+        section, name = k.toml.split(".")
+        if section in d:
+            assert name in d[section], k.toml
+    assert schema.parse(d, s.source) == s
