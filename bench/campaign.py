@@ -1,5 +1,5 @@
 """Campaign throughput: the same small fixed campaign at 1 and at 2 local workers, in one
-run (DESIGN §7: `campaign` -> runs_per_min_1, runs_per_min_2). Each run is a real
+run (reported as runs_per_min_1, runs_per_min_2). Each run is a real
 rotor-loss-hover scenario through the whole stack (take-off, then `duration_s` of hover with
 a complete rotor loss). Wall time includes starting the worker processes, as a real
 campaign pays it."""

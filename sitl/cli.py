@@ -1,4 +1,4 @@
-"""`m4`: the command line (DESIGN §7). Each area registers its own subcommands.
+"""`m4`: the command line. Each area registers its own subcommands.
 
 Exit statuses are sentences: errors print one line saying what went wrong and exit non-zero.
 """

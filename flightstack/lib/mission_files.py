@@ -1,5 +1,5 @@
 """Mission files: QGroundControl `.plan` JSON and `QGC WPL 110` `.waypoints` text
-(reference §7.2-7.3) <-> MissionItems in PX4 numbering (seq 0 = first real item).
+<-> MissionItems in PX4 numbering (seq 0 = first real item).
 
     plan = load_mission_file("missions/square_10m.plan")   # MissionPlan(mission, fence, rally, home)
     save_mission_file("out.waypoints", plan)              # by extension: .plan / .waypoints / .txt

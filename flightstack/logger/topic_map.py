@@ -6,7 +6,7 @@ values flattened in field order; `ctx.latest(Type)` gives the newest message of 
 (for topics that join two sources). Several rows may share a ULog name (they must then share
 the fields) and one topic class may feed several ULog names. Adding a topic is one line.
 
-Names and fields follow PX4's msg/*.msg where PX4 has the topic (DESIGN §7). Deliberate
+Names and fields follow PX4's msg/*.msg where PX4 has the topic. Deliberate
 differences: the `_groundtruth` twins and every inbound topic (vehicle_command, mission_item,
 offboard/manual setpoints) are logged in double precision so `m4 replay` can compare and
 re-inject them bit for bit; float32 is kept for the estimate, as PX4 logs it.

@@ -126,3 +126,11 @@ def test_a_flight_uses_only_the_declared_topics(monkeypatch):
     for name, topics in rec.reads.items():
         extra = topics - set(declared[name].reads)
         assert not extra, f"{name} reads undeclared {sorted(t.__name__ for t in extra)}"
+
+
+def test_the_architecture_doc_shows_the_current_graph():
+    from pathlib import Path
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "architecture.md").read_text()
+    topics = render(participants()).split("topics (writers -> readers):\n", 1)[1]
+    missing = [line for line in topics.splitlines() if line not in doc]
+    assert not missing, f"docs/architecture.md: re-paste `m4 wiring`; stale or missing: {missing}"

@@ -1,4 +1,4 @@
-"""Commander, failsafe and land-detector parameters (PX4 names and defaults, reference §5.2)."""
+"""Commander, failsafe and land-detector parameters (PX4 names and defaults)."""
 from flightstack.params import FLOAT, INT32, Param
 
 PARAMS = [
