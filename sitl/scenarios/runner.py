@@ -23,7 +23,6 @@ from sitl.scenarios.recorder import FlightRecorder
 from sitl.scenarios.schema import Scenario, ScenarioError, apply_overrides, load, parse_set_args
 
 
-
 @dataclass
 class Plan:
     items: tuple[MissionItem, ...]
