@@ -7,12 +7,13 @@ import numpy as np
 
 from flightstack import mav_enums as mav
 from flightstack.lib.commander.commander import Commander, CommanderInputs, CommanderParams
+from flightstack.model.m4 import NOMINAL
 from flightstack.params import ParamStore
 from flightstack.topics import (ActuatorMotors, BatteryStatus, EstimatorStatus, FailureDetectorStatus,
                                 GcsHeartbeat, MissionResult, NavigatorStatus, NavState,
                                 VehicleCommand, VehicleState)
 
-WEIGHT = 58.86
+WEIGHT = NOMINAL.weight_N  # the model the commander module is built with
 TICK_US = 20_000  # 50 Hz
 
 
