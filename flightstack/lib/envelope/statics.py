@@ -69,7 +69,7 @@ def best_hover(model: M4Model, eta, tilt_max_rad: float = math.radians(10.0), fu
         {"type": "ineq", "fun": (lambda x, p=p: lim.sagittal_pair_max_rad - x[p[0]] - x[p[1]])} for p in pairs]
     best = None
     starts = [np.full(4, 0.3), np.full(4, 0.8), np.array([0.2, 0.9, 0.9, 0.2]), np.array([0.9, 0.2, 0.2, 0.9])]
-    for k, phi0 in enumerate(starts):
+    for phi0 in starts:
         psi0 = np.full(4, 0.2 if full else 0.0)
         x0 = np.concatenate([phi0, psi0, [0.0, 0.0], 0.9 * t_max, [0.5]])
         r = minimize(lambda x: -x[14], x0, method="SLSQP", bounds=bounds, constraints=cons,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.lib.envelope.envelope import Envelope, EnvelopeConfig
 from flightstack.params import ParamStore
 from flightstack.topics import FailureDetectorStatus, FlightEnvelope, StatusText
