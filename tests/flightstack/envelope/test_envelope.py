@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.lib.envelope.envelope import Envelope, EnvelopeConfig
 from flightstack.lib.envelope.statics import best_hover
 from flightstack.model.m4 import AGILE, NOMINAL
