@@ -11,8 +11,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flightstack.lib.nmpc.controller import NmpcController
+from flightstack.lib.nmpc.controller import NmpcController, sample_reference
 from flightstack.lib.rotation import quat_to_euler
+from flightstack.lib.trajectory.collocation import collocate
 from flightstack.model.m4 import NOMINAL, M4Model
 from flightstack.topics import ReferenceTrajectory, VehicleState
 from sitl.plant import Plant
@@ -49,12 +50,15 @@ class Flight:
 def closed_loop(controller: NmpcController, articulation: str = "full", rotor: int | None = 4,
                 t_fault_s: float = 0.5, duration_s: float = 4.0, rate_hz: float = 100.0,
                 lost_fraction: float = 1.0, tell_effectiveness: bool = True, model: M4Model = NOMINAL,
-                shadows: tuple = (), shadow_every: int = 10, reference: ReferenceTrajectory | None = None) -> Flight:
+                shadows: tuple = (), shadow_every: int = 10, reference: ReferenceTrajectory | None = None,
+                collocate_s: float | None = None) -> Flight:
     """Hover at HOVER_P_N on the pybullet plant, lose `lost_fraction` of rotor `rotor`
     (1-based) at t_fault_s. The NMPC flies on the true state; the plant gets NmpcPlan.T as
     motor commands (no mixer) and the plan's joint accelerations. With tell_effectiveness the
     controller is given the true effectiveness (GroundTruth.effectiveness). `shadows` are
-    extra controllers solving the same states every `shadow_every` ticks (timing only)."""
+    extra controllers solving the same states every `shadow_every` ticks (timing only).
+    collocate_s: hand the NMPC the reference collocated from the current state over that
+    many seconds, every tick, as the navigator does in the agile configuration."""
     ref = reference if reference is not None else hover_reference()
     flight = Flight()
     shadow_ms: list[list[float]] = [[] for _ in shadows]
@@ -75,7 +79,8 @@ def closed_loop(controller: NmpcController, articulation: str = "full", rotor: i
                 st = vehicle_state(gt, now_us)
                 eff = gt.effectiveness if tell_effectiveness else None
                 t0 = time.perf_counter()
-                plan = controller.step(now_us, st, ref, eff, True)
+                tick_ref = ref if collocate_s is None else _collocated(ref, controller, gt, now_us, collocate_s)
+                plan = controller.step(now_us, st, tick_ref, eff, True)
                 flight.solve_ms.append(1e3 * (time.perf_counter() - t0))
                 if tick % shadow_every == 0:
                     for i, sh in enumerate(shadows):
@@ -93,6 +98,15 @@ def closed_loop(controller: NmpcController, articulation: str = "full", rotor: i
             plant.step()
     flight.shadow_ms = shadow_ms
     return flight
+
+
+def _collocated(ref: ReferenceTrajectory, controller: NmpcController, gt, now_us: int,
+                blend_s: float) -> ReferenceTrajectory:
+    t_rel = controller.ocp.t_nodes
+    t_us = now_us + np.round(1e6 * t_rel).astype(np.int64)
+    h = sample_reference(ref, t_us)
+    P, V, A = collocate(t_rel, h.p_N, h.v_N, np.zeros_like(h.p_N), gt.p_N, gt.v_N, blend_s=min(blend_s, t_rel[-1]))
+    return ReferenceTrajectory(now_us, t_us, P, V, h.yaw, A)
 
 
 def errors(flight: Flight, t_fault_s: float, p_ref=HOVER_P_N) -> dict:

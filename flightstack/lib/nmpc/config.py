@@ -52,7 +52,6 @@ class NmpcConfig:
     # Integral action on top of "effectiveness": a disturbance wrench estimated from the
     # prediction error absorbs what a stale or biased effectiveness estimate misses.
     disturbance_observer: bool = False
-    stage_reference: bool = False  # agile: cubic from the current state to the reference
     # Nominal joint angles the cost pulls toward: just inside the lower stop, so hover does
     # not sit on a (degenerate) joint-limit constraint.
     posture_ref_rad: float = 0.05
@@ -111,11 +110,9 @@ def agile(articulation: str = "full", **kw) -> NmpcConfig:
                 thrust=0.005, joint_acc=1e-4, terminal_scale=4.0)
     if articulation == "sagittal":
         w = replace(w, yaw=0.0, rate_yaw=0.0)
-    # No staging here: the navigator already collocates the agile reference (M4_TRAJ_COLLOC),
-    # keeping its shape; staging again would replace the horizon's interior by a cubic to its
-    # last sample, which cuts every corner that sample has passed (0.77 m in a 30 deg turn).
-    return NmpcConfig(articulation=articulation, profile="agile", limits=AGILE, weights=w,
-                      stage_reference=False, **kw)
+    # The reference arrives collocated from the current state (the navigator does it in the
+    # agile configuration, M4_TRAJ_COLLOC); the NMPC flies it as given.
+    return NmpcConfig(articulation=articulation, profile="agile", limits=AGILE, weights=w, **kw)
 
 
 def thesis_baseline(articulation: str = "full", **kw) -> NmpcConfig:

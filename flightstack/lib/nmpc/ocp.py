@@ -125,8 +125,6 @@ class Ocp:
         n = self.N + 1
         X = np.zeros((n, self.nx))
         p, v = href.p_N, href.v_N
-        if cfg.stage_reference:
-            p, v = self._staged(x0, p, v)
         X[:, L.p], X[:, L.v] = p, v
         X[:, L.phi] = cfg.posture_ref_rad
         if L.full:
@@ -146,26 +144,6 @@ class Ocp:
         share = self.hover_N * N_ROTORS / max(int(live.sum()), 1)
         U[:, L.T] = np.where(live, share, 0.0)
         return X, U, Qw
-
-    def _staged(self, x0, p_ref, v_ref):
-        """Agile mode: cubic Hermite from the current (p, v) to the reference at the horizon
-        end, so intermediate references stay reachable (thesis: 'collocation')."""
-        L = self.L
-        T = self.t_nodes[-1]
-        s = self.t_nodes / T
-        p0, v0 = x0[L.p], x0[L.v]
-        p1, v1 = p_ref[-1], v_ref[-1]
-        h00 = 2 * s**3 - 3 * s**2 + 1
-        h10 = s**3 - 2 * s**2 + s
-        h01 = -2 * s**3 + 3 * s**2
-        h11 = s**3 - s**2
-        p = (h00[:, None] * p0 + h10[:, None] * T * v0 + h01[:, None] * p1 + h11[:, None] * T * v1)
-        d00 = (6 * s**2 - 6 * s) / T
-        d10 = 3 * s**2 - 4 * s + 1
-        d01 = (-6 * s**2 + 6 * s) / T
-        d11 = 3 * s**2 - 2 * s
-        v = d00[:, None] * p0 + d10[:, None] * v0 + d01[:, None] * p1 + d11[:, None] * v1
-        return p, v
 
     def hover_inputs(self) -> np.ndarray:
         u = np.zeros(self.nu)

@@ -7,7 +7,6 @@ import pytest
 from sitl.nmpc_rig import closed_loop
 from flightstack.lib.nmpc import config as nmpc_config
 from flightstack.lib.nmpc.controller import NmpcController, sample_reference
-from flightstack.lib.nmpc.ocp import HorizonReference, Ocp
 from flightstack.model.m4 import AGILE, NOMINAL
 from flightstack.topics import ReferenceTrajectory
 
@@ -22,18 +21,8 @@ def test_profiles_are_parameter_sets():
     ft, ag = nmpc_config.fault_tolerant("full"), nmpc_config.agile("full")
     assert (ft.limits.thrust_max_N, ag.limits.thrust_max_N) == (30.0, 50.0)
     assert ag.weights.roll_pitch < ft.weights.roll_pitch and ag.weights.pos_xy > ft.weights.pos_xy
-    assert not ag.stage_reference and not ft.stage_reference  # the navigator collocates agile references
     sag = nmpc_config.fault_tolerant("sagittal")
     assert sag.weights.yaw == 0.0 and sag.weights.rate_yaw == 0.0
-    # staged reference: starts at the current state, ends on the reference, smooth between
-    ocp = Ocp(NOMINAL, ag.with_(stage_reference=True))
-    x0 = np.zeros(ocp.nx)
-    x0[ocp.L.v] = [2.0, 0.0, 0.0]
-    href = HorizonReference.hold([3.0, 0.0, 0.0], 0.0, ocp.N + 1)
-    X, _, _ = ocp.reference(x0, href, ocp.input_bounds()[1])
-    assert np.allclose(X[0, ocp.L.p], 0.0) and np.allclose(X[-1, ocp.L.p], [3, 0, 0])
-    assert np.allclose(X[0, ocp.L.v], [2, 0, 0]) and np.allclose(X[-1, ocp.L.v], 0.0)
-    assert np.all(np.diff(X[:, 0]) >= -1e-12)
 
 
 @pytest.fixture(scope="module")
@@ -42,10 +31,11 @@ def ramp_flights():
     out = {}
     for prof in ("agile", "fault_tolerant"):
         cfg = nmpc_config.make(prof, "full")
-        if prof == "agile":  # a raw step, not a navigator-collocated reference: stage it here
-            cfg = cfg.with_(stage_reference=True)
         c = NmpcController(md, cfg)
-        fl = closed_loop(c, "full", rotor=None, duration_s=5.0, model=md, reference=RAMP)
+        # agile: the raw ramp collocated from the current state every tick, as the navigator
+        # hands it over in the agile configuration (M4_TRAJ_COLLOC, 1 s blend)
+        fl = closed_loop(c, "full", rotor=None, duration_s=5.0, model=md, reference=RAMP,
+                         collocate_s=1.0 if prof == "agile" else None)
         a = fl.arrays()
         ref = sample_reference(RAMP, a["t_s"] * 1e6).p_N
         err = np.linalg.norm(a["p_N"] - ref, axis=1)
