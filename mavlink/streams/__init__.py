@@ -3,7 +3,7 @@ simulated time) of PX4's mavlink_main.cpp plus SITL's px4-rc.mavlink raises."""
 from __future__ import annotations
 
 from flightstack.topics import (ActuatorMotors, BatteryStatus, EstimatorStatus, FailureDetectorStatus,
-                                HomePosition, NmpcPlan, SensorBaro, SensorGps, SensorImu, SensorMag,
+                                FlightEnvelope, HomePosition, NmpcPlan, SensorBaro, SensorGps, SensorImu, SensorMag,
                                 VehicleLandDetected, VehicleState, VehicleStatus)
 from mavlink.streams.actuators import ActuatorOutputStatus
 from mavlink.streams.attitude import Attitude, AttitudeQuaternion
@@ -22,7 +22,8 @@ STREAM_CLASSES = (Heartbeat, SysStatus, ExtendedSysState, BatteryStatusStream, E
                   NamedValues, ActuatorOutputStatus, AutopilotVersion, ProtocolVersion)
 # Every topic the streams above read (the endpoint's declared wiring).
 TOPICS_READ = (VehicleStatus, VehicleState, VehicleLandDetected, HomePosition, SensorImu, SensorGps, SensorBaro,
-               SensorMag, EstimatorStatus, FailureDetectorStatus, BatteryStatus, ActuatorMotors, NmpcPlan)
+               SensorMag, EstimatorStatus, FailureDetectorStatus, BatteryStatus, ActuatorMotors, NmpcPlan,
+               FlightEnvelope)
 
 DEFAULT_RATES = {
     # GCS link: PX4 "normal" mode, with SITL's 50 Hz raises (px4-rc.mavlink)

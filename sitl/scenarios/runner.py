@@ -429,8 +429,8 @@ FLY_LAND_TOL_M = 1.0
 def fly_criteria(mission_file: str) -> dict:
     from flightstack.lib.mission_files import read_mission_file
     items = read_mission_file(mission_file).mission
-    lands = any(it.command == MAV_CMD_NAV_LAND for it in items) or \
-        (items and items[-1].command == MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    lands = any(it.command == mav.NAV_LAND for it in items) or \
+        (items and items[-1].command == mav.NAV_RETURN_TO_LAUNCH)
     return {**FLY_DEFAULT_CRITERIA, **({"land_tol_m": FLY_LAND_TOL_M} if lands else {})}
 
 
