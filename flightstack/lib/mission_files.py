@@ -1,5 +1,5 @@
 """Mission files: QGroundControl `.plan` JSON and `QGC WPL 110` `.waypoints` text
-(reference §7.2-7.3) <-> MissionItems in PX4 numbering (seq 0 = first real item).
+<-> MissionItems in PX4 numbering (seq 0 = first real item).
 
     plan = load_mission_file("missions/square_10m.plan")   # MissionPlan(mission, fence, rally, home)
     save_mission_file("out.waypoints", plan)              # by extension: .plan / .waypoints / .txt
@@ -19,7 +19,7 @@ import math
 import os
 from dataclasses import dataclass
 
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.lib.geo import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
 from flightstack.topics import MissionItem, MissionType
 

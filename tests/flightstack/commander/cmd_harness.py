@@ -5,14 +5,15 @@ from dataclasses import replace
 
 import numpy as np
 
-from flightstack.lib.commander import mav_defs as mav
+from flightstack import mav_enums as mav
 from flightstack.lib.commander.commander import Commander, CommanderInputs, CommanderParams
+from flightstack.model.m4 import NOMINAL
 from flightstack.params import ParamStore
 from flightstack.topics import (ActuatorMotors, BatteryStatus, EstimatorStatus, FailureDetectorStatus,
                                 GcsHeartbeat, MissionResult, NavigatorStatus, NavState,
                                 VehicleCommand, VehicleState)
 
-WEIGHT = 58.86
+WEIGHT = NOMINAL.weight_N  # the model the commander module is built with
 TICK_US = 20_000  # 50 Hz
 
 
@@ -80,9 +81,8 @@ class Timeline:
     def step(self):
         self.now_us += TICK_US
         t = self.now_us
-        hb = None
         if self.gcs and (self._last_hb is None or t - self._last_hb >= 1_000_000):
-            hb = self._last_hb = t
+            self._last_hb = t
         of = []
         if self.offboard_rate_hz > 0 and t >= self._of_next_us:
             from flightstack.topics import OffboardSetpoint
