@@ -48,9 +48,10 @@ class Scheduler:
         for slot in self._slots:
             if now_us >= slot.next_us:
                 if self.profile:
-                    t0 = time.perf_counter()
+                    # This thread's CPU time: other processes on a shared machine do not count.
+                    t0 = time.thread_time()
                     slot.module.update(now_us)
-                    slot.cpu_s += time.perf_counter() - t0
+                    slot.cpu_s += time.thread_time() - t0
                 else:
                     slot.module.update(now_us)
                 slot.runs += 1

@@ -64,7 +64,7 @@ def cmd_replay(a) -> int:
 
 def cmd_bench(a) -> int:
     from bench import run_benches
-    result = run_benches(a.name)
+    result = run_benches(a.name, profile=a.profile)
     print(json.dumps(result, indent=None if a.json else 2))
     return 0
 
@@ -115,6 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("bench", help="benchmarks, JSON on stdout")
     p.add_argument("name", nargs="?", default="all")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--profile", action="store_true", help="stack: write a pyinstrument profile into the run folder")
     p.set_defaults(func=cmd_bench)
 
     for mod in ("mavlink.cli", "sitl.campaign.cli"):  # each area registers its own commands

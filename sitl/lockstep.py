@@ -53,6 +53,8 @@ class LockstepRunner:
         self._wall_s = 0.0
         self._sim_us = 0
         self.ticks = 0
+        # CPU seconds of this thread per stage, when the scheduler profiles (bench stack).
+        self.cpu_s = {"plant": 0.0, "sensors": 0.0, "edge": 0.0}
 
     # ---- inputs -------------------------------------------------------------------------
     def _apply_inputs(self) -> None:
@@ -97,8 +99,14 @@ class LockstepRunner:
         The very first call also senses and runs the stack at the start time."""
         if self.ticks == 0:
             self._sense_and_compute(self.plant.time_us)
-        self._apply_inputs()
-        self.plant.step()
+        if self.scheduler.profile:
+            t0 = time.thread_time()
+            self._apply_inputs()
+            self.plant.step()
+            self.cpu_s["plant"] += time.thread_time() - t0
+        else:
+            self._apply_inputs()
+            self.plant.step()
         now = self.plant.time_us
         self._sense_and_compute(now)
         self.ticks += 1
@@ -106,6 +114,9 @@ class LockstepRunner:
 
     def _sense_and_compute(self, now: int) -> None:
         bus = self.bus
+        prof = self.scheduler.profile
+        if prof:
+            t0 = time.thread_time()
         truth = self.plant.truth()
         publish = bus.publish
         for msg in self.sensors.sample(now, truth):
@@ -119,11 +130,18 @@ class LockstepRunner:
             publish(VehicleState(now, now, truth.p_N, truth.v_N, truth.q_NB, truth.w_B, truth.a_N,
                                  truth.phi, truth.psi, truth.phi_rate, truth.psi_rate))
             self._next_truth_state = now + TRUTH_STATE_PERIOD_US
+        if prof:
+            self.cpu_s["sensors"] += time.thread_time() - t0
         self.scheduler.run_until(now)
         if now >= self._next_edge:
             self._next_edge = now + self.edge_period_us
             if self.edge is not None:
-                self.edge(now)
+                if prof:
+                    t0 = time.thread_time()
+                    self.edge(now)
+                    self.cpu_s["edge"] += time.thread_time() - t0
+                else:
+                    self.edge(now)
             if self.speed > 0.0:
                 self._pace(now)
 

@@ -72,5 +72,13 @@ def wrap_pi(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+def skew(v) -> np.ndarray:
+    """[v]x, the cross-product matrix: skew(a) @ b = a x b."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def tilt_rad(q) -> float:
+    """Angle between the body's z axis and the vertical (0 upright, pi upside down), for
+    q_NB = (w, x, y, z): acos of R_NB[2, 2]."""
+    w, x, y, z = q
+    return math.acos(max(-1.0, min(1.0, 1 - 2 * (x * x + y * y))))

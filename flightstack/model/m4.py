@@ -167,42 +167,48 @@ class M4Model:
         return replace(self, limits=limits)
 
 
-def rotor_geometry(model: M4Model, i: int, phi, psi, m=math):
-    """Position r_B (leg end, m) and unit thrust axis n_B of rotor i in the body frame.
-
-    `m` supplies sin/cos: `math`/`numpy` for numbers, `casadi` for symbols. Returns two
-    3-tuples so the caller chooses how to stack them."""
-    fore, side = LEG_FORE[i], LEG_SIDE[i]
-    L = model.leg_length_m
-    sp, cp = m.sin(phi), m.cos(phi)
-    ss, cs = m.sin(psi), m.cos(psi)
-    # Leg direction after the sagittal swing: horizontal fore/aft at phi=0, down at pi/2.
-    r = (fore * (model.hip_x_m + L * cp), side * model.hip_y_m, L * sp)
-    # Rotor axis: up (-z) at rest; sagittal swing tilts it fore/aft by phi, frontal roll
-    # about the leg axis tilts it inward by psi.
-    # e_u: unit normal to the swung leg in its vertical plane, pointing up at rest.
-    e_u = (fore * sp, 0.0, -cp)  # perpendicular to e_l in the x-z plane, pointing up at rest
-    inward = -side
-    n = (cs * e_u[0], ss * inward, cs * e_u[2])
-    return r, n
-
-
 _FORE = np.asarray(LEG_FORE, dtype=float)
 _SIDE = np.asarray(LEG_SIDE, dtype=float)
 _SPIN = np.asarray(SPIN, dtype=float)
 
 
-def rotor_geometry_np(model: M4Model, phi: np.ndarray, psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """All four rotors at once: (r_B[4,3], n_B[4,3]) for joint-angle arrays phi[4], psi[4].
+@dataclass(frozen=True)
+class RotorGeometry:
+    """One posture's geometry, body frame: per rotor the leg-end position r, the unit thrust
+    axis n, the unit leg direction d and its derivative dd/dphi, and the hip h. Each field is
+    an (x, y, z) tuple of whatever `m` computed with: floats or arrays over the rotors
+    (numpy) or CasADi expressions."""
 
-    The same formulas as rotor_geometry, vectorised (the allocator calls it every tick)."""
-    phi = np.asarray(phi, dtype=float)
-    psi = np.asarray(psi, dtype=float)
-    sp, cp, ss, cs = np.sin(phi), np.cos(phi), np.sin(psi), np.cos(psi)
+    r: tuple
+    n: tuple
+    d: tuple
+    dd_dphi: tuple
+    hip: tuple
+
+
+def rotor_geometry(model: M4Model, phi, psi, i: int | None = None, m=np) -> RotorGeometry:
+    """The one geometry of the M4's legs and rotors.
+
+    i = None: all four rotors at once (phi, psi arrays of 4; `m` = numpy). i = 0..3: rotor i
+    alone (phi, psi scalars; `m` = math or casadi for the NMPC's symbolic model)."""
+    fore, side = (_FORE, _SIDE) if i is None else (LEG_FORE[i], LEG_SIDE[i])
     L = model.leg_length_m
-    r = np.column_stack((_FORE * (model.hip_x_m + L * cp), _SIDE * model.hip_y_m, L * sp))
-    n = np.column_stack((cs * _FORE * sp, -_SIDE * ss, -cs * cp))
-    return r, n
+    sp, cp = m.sin(phi), m.cos(phi)
+    ss, cs = m.sin(psi), m.cos(psi)
+    # Leg direction after the sagittal swing: horizontal fore/aft at phi=0, down at pi/2.
+    d = (fore * cp, 0.0 * cp, sp)
+    dd = (-fore * sp, 0.0 * sp, cp)
+    r = (fore * (model.hip_x_m + L * cp), side * model.hip_y_m, L * sp)
+    # Rotor axis: up (-z) at rest, perpendicular to the leg in its vertical plane (tilted
+    # fore/aft by phi), then rolled about the leg axis inward (toward -side) by psi.
+    n = (cs * fore * sp, -side * ss, -cs * cp)
+    return RotorGeometry(r, n, d, dd, (fore * model.hip_x_m, side * model.hip_y_m, 0.0))
+
+
+def rotor_geometry_np(model: M4Model, phi: np.ndarray, psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(r_B[4,3], n_B[4,3]) for joint-angle arrays phi[4], psi[4]: rotor_geometry stacked."""
+    g = rotor_geometry(model, np.asarray(phi, dtype=float), np.asarray(psi, dtype=float))
+    return np.column_stack(g.r), np.column_stack(g.n)
 
 
 def effectiveness_matrix(model: M4Model, phi: np.ndarray, psi: np.ndarray) -> np.ndarray:
@@ -210,12 +216,8 @@ def effectiveness_matrix(model: M4Model, phi: np.ndarray, psi: np.ndarray) -> np
 
     Column i = [r_i x n_i + SPIN_i k n_i ; n_i]. Moments about the hip-plane origin; the
     centre-of-mass shift with posture is the caller's concern (see `com_B`)."""
-    phi = np.asarray(phi, dtype=float)
-    psi = np.asarray(psi, dtype=float)
-    sp, cp, ss, cs = np.sin(phi), np.cos(phi), np.sin(psi), np.cos(psi)
-    L = model.leg_length_m
-    rx, ry, rz = _FORE * (model.hip_x_m + L * cp), _SIDE * model.hip_y_m, L * sp
-    nx, ny, nz = cs * _FORE * sp, -_SIDE * ss, -cs * cp
+    g = rotor_geometry(model, np.asarray(phi, dtype=float), np.asarray(psi, dtype=float))
+    (rx, ry, rz), (nx, ny, nz) = g.r, g.n
     km = _SPIN * model.k_moment
     B = np.empty((6, N_ROTORS))
     B[0] = ry * nz - rz * ny + km * nx  # r x n + reaction moment

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
-from flightstack.model.m4 import FAULT_TOLERANT, LEG_FORE, LEG_SIDE, N_ROTORS, SPIN, M4Model, rotor_geometry
+from flightstack.model.m4 import FAULT_TOLERANT, N_ROTORS, SPIN, M4Model, rotor_geometry
 
 ARTICULATIONS = ("full", "sagittal")
 MASS_MODELS = ("plant", "lumped")
@@ -182,12 +182,10 @@ class Rom:
         I_pts = ca.SX.zeros(3, 3)  # sum m (|r|^2 I - r r')
         eye3 = ca.SX.eye(3)
         for i in range(N_ROTORS):
-            r_i, n_i = rotor_geometry(md, i, phi[i], psi[i], m=ca)
-            r_i, n_i = ca.vertcat(*r_i), ca.vertcat(*n_i)
-            cph, sph = ca.cos(phi[i]), ca.sin(phi[i])
-            h = ca.DM([LEG_FORE[i] * md.hip_x_m, LEG_SIDE[i] * md.hip_y_m, 0.0])
-            d = ca.vertcat(LEG_FORE[i] * cph, 0, sph)
-            dp = ca.vertcat(-LEG_FORE[i] * sph, 0, cph)  # d'(phi)
+            geo = rotor_geometry(md, phi[i], psi[i], i=i, m=ca)
+            r_i, n_i = ca.vertcat(*geo.r), ca.vertcat(*geo.n)
+            h = ca.DM(list(geo.hip))
+            d, dp = ca.vertcat(*geo.d), ca.vertcat(*geo.dd_dphi)  # leg direction, d'(phi)
             dd = dp * phid[i]  # d_dot
             ddd = dp * phi_acc[i] - d * phid[i] ** 2  # d_ddot
             S += M0 * h + M1 * d

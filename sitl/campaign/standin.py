@@ -13,6 +13,7 @@ _PLANTS: dict = {}  # one plant per articulation per worker process (URDF loadin
 
 
 def run_case(overrides: dict, seed: int) -> dict:
+    from flightstack.lib.rotation import tilt_rad
     from sitl.plant import Plant
 
     sim_s = float(overrides.get("duration_s", 1.0))
@@ -35,7 +36,7 @@ def run_case(overrides: dict, seed: int) -> dict:
             plant.set_effectiveness(eff)
         plant.step()
         q = plant.truth().q_NB
-        tilt = math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (q[1] ** 2 + q[2] ** 2)))))
+        tilt = math.degrees(tilt_rad(q))
         max_tilt = max(max_tilt, tilt)
     return {"passed": max_tilt < 20.0, "max_tilt_deg": max_tilt, "sim_s": sim_s,
             "alt_m": -float(plant.truth().p_N[2])}

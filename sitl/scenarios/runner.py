@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightstack.lib.geo import LocalProjection
+from flightstack.lib.rotation import tilt_rad
 from flightstack.topics import (MissionItem, MissionResult, VehicleStatus)
 from sitl.scenarios import metrics as metrics_mod
 from sitl.scenarios.recorder import FlightRecorder
@@ -215,7 +216,7 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
             sim.run_for(0.01)
             prog(t_s, "flying")
             gt = rec.last_truth
-            if gt is not None and abs(_tilt(gt.q_NB)) > 2.5:
+            if gt is not None and tilt_rad(gt.q_NB) > 2.5:
                 sim.run_for(0.5)
                 break  # upside down: the run is lost, stop wasting time
             if plan.goal_N is None and rec.mission_complete_t is not None and \
@@ -264,12 +265,6 @@ def write_trace(out_dir: str, sim, rec: FlightRecorder) -> None:
         json.dump({"options": o, "end_us": sim.now_us}, f, indent=1)
     t, X = rec.truth.arrays()
     np.savez(os.path.join(out_dir, "truth.npz"), t=t, X=X)
-
-
-def _tilt(q) -> float:
-    from flightstack.lib.rotation import quat_to_dcm
-    R = quat_to_dcm(q)
-    return math.acos(max(-1.0, min(1.0, R[2, 2])))
 
 
 def _inject(sim, rotor: int, fraction: float) -> None:

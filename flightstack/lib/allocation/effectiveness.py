@@ -12,11 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from flightstack.lib.rotation import skew
 from flightstack.model.m4 import M4Model, effectiveness_matrix
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

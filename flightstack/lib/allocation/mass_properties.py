@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightstack.model.m4 import LEG_FORE, LEG_SIDE, N_ROTORS, M4Model
+from flightstack.model.m4 import N_ROTORS, M4Model, rotor_geometry
 
 MASS_MODELS = ("plant", "lumped")
 
@@ -27,10 +27,6 @@ class MassProperties:
     point_leg: np.ndarray  # [P] leg index
 
 
-_FORE = np.array(LEG_FORE, dtype=float)
-_SIDE = np.array(LEG_SIDE, dtype=float)
-
-
 def mass_properties(model: M4Model, phi: np.ndarray, psi: np.ndarray,
                     mass_model: str = "plant") -> MassProperties:
     """Vectorised over the legs (this runs twice per 250 Hz tick)."""
@@ -39,13 +35,13 @@ def mass_properties(model: M4Model, phi: np.ndarray, psi: np.ndarray,
     phi = np.asarray(phi, dtype=float)
     psi = np.asarray(psi, dtype=float)
     L = model.leg_length_m
-    sp, cp = np.sin(phi), np.cos(phi)
+    geo = rotor_geometry(model, phi, psi)
     e_leg = np.zeros((N_ROTORS, 3))  # leg directions
-    e_leg[:, 0], e_leg[:, 2] = _FORE * cp, sp
+    e_leg[:, 0], e_leg[:, 2] = geo.d[0], geo.d[2]
     de_leg = np.zeros((N_ROTORS, 3))
-    de_leg[:, 0], de_leg[:, 2] = -_FORE * sp, cp
+    de_leg[:, 0], de_leg[:, 2] = geo.dd_dphi[0], geo.dd_dphi[2]
     hip = np.zeros((N_ROTORS, 3))
-    hip[:, 0], hip[:, 1] = _FORE * model.hip_x_m, _SIDE * model.hip_y_m
+    hip[:, 0], hip[:, 1] = geo.hip[0], geo.hip[1]
     I_rot = np.array(model.body_inertia_kgm2, dtype=float)
     eye = np.eye(3)
     if mass_model == "plant":
@@ -55,9 +51,8 @@ def mass_properties(model: M4Model, phi: np.ndarray, psi: np.ndarray,
         rl = model.rotor_thickness_m / 2  # sitl.urdf.leg_radius_m
         i_ax, i_pp = ml * rl * rl / 2, ml * (3 * rl * rl + L * L) / 12
         I_rot = I_rot + N_ROTORS * i_pp * eye + (i_ax - i_pp) * (e_leg.T @ e_leg)
-        ss, cs = np.sin(psi), np.cos(psi)
-        n = np.empty((N_ROTORS, 3))  # rotor axes, as m4.rotor_geometry
-        n[:, 0], n[:, 1], n[:, 2] = cs * _FORE * sp, -_SIDE * ss, -cs * cp
+        n = np.empty((N_ROTORS, 3))  # rotor axes
+        n[:, 0], n[:, 1], n[:, 2] = geo.n
         R, h = model.rotor_radius_m, model.rotor_thickness_m
         i_ax, i_pp = mr * R * R / 2, mr * (3 * R * R + h * h) / 12
         I_rot = I_rot + N_ROTORS * i_pp * eye + (i_ax - i_pp) * (n.T @ n)

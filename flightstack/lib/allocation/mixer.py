@@ -65,7 +65,7 @@ _BITS = np.arange(N_ROTORS)
 def _finite(*arrays) -> bool:
     # A sum is finite iff every term is (short of overflow): one cheap reduction per array.
     try:
-        return all(math.isfinite(float(np.sum(a))) for a in arrays)
+        return all(math.isfinite(float(a.sum() if isinstance(a, np.ndarray) else np.sum(a))) for a in arrays)
     except (TypeError, ValueError):
         return False
 
@@ -85,6 +85,9 @@ class Mixer:
         self._unallocated_tau = np.zeros(3)
         self._posture_key = None
         self._mp = None
+        self._eta_key = None
+        self._eta_cached = None
+        self._plan_terms: tuple | None = None  # (plan, its checked and clamped terms)
 
     def configure(self, config: MixerConfig) -> None:
         if config.failure_mode not in FAILURE_MODES:
@@ -107,19 +110,26 @@ class Mixer:
     def allocation_effectiveness(self, failure: FailureDetectorStatus | None) -> tuple[np.ndarray, np.ndarray]:
         """(eta_alloc, stopped) from the failure detector's view and CA_FAILURE_MODE."""
         n = N_ROTORS
-        eta = np.ones(n)
         stopped = np.zeros(n, dtype=bool)  # no rotor is switched off by the flight software
         if failure is None:
-            return eta, stopped
-        mode = self.config.failure_mode
-        if mode == 1:
+            return np.ones(n), stopped
+        c = self.config
+        key = (failure.motor_failure_mask, c.failure_mode, c.eta_min)
+        est = failure.effectiveness
+        if c.failure_mode == 2:
+            est = np.asarray(est, dtype=float)
+            key += (est.tobytes(),)
+        if key == self._eta_key:  # the detector republishes the same view most ticks
+            return self._eta_cached.copy(), stopped
+        eta = np.ones(n)
+        if c.failure_mode == 1:
             eta[_bits(failure.motor_failure_mask)] = 0.0
-        elif mode == 2:
-            est = np.asarray(failure.effectiveness, dtype=float)
+        elif c.failure_mode == 2:
             if est.shape == (n,) and _finite(est):
                 eta = np.minimum(np.maximum(est, 0.0), 1.0)
-                eta[eta < self.config.eta_min] = 0.0
-        return eta, stopped
+                eta[eta < c.eta_min] = 0.0
+        self._eta_key, self._eta_cached = key, eta
+        return eta.copy(), stopped
 
     def step(self, now_us: int, inp: MixerInputs) -> MixerOutputs:
         md, c = self.model, self.config
@@ -146,11 +156,8 @@ class Mixer:
             return self._outputs(now_us, out, np.zeros(3), np.zeros(3), np.zeros(n, bool), True, handled,
                                  joints, nan6, np.zeros(3))
         w_ref = interpolate_rates(plan.t_us, plan.w_B, now_us)
-        eta_plan = np.asarray(getattr(plan, "eta", np.ones(n)), dtype=float)
-        if eta_plan.shape != (n,) or not _finite(eta_plan):
-            eta_plan = np.ones(n)
-        T_plan = np.asarray(plan.T, dtype=float)
-        good = (st is not None and T_plan.shape == (n,) and _finite(T_plan, st.phi, st.psi, st.w_B)
+        plan_ok, t_plan, _, _ = self._terms_of(plan)
+        good = (st is not None and plan_ok and _finite(st.phi, st.psi, st.w_B)
                 and (w_ref is None or _finite(w_ref)))
         if not good:
             return self._hold(now_us, T_max, stopped, handled, joints)
@@ -159,7 +166,6 @@ class Mixer:
         w = np.asarray(st.w_B, dtype=float)
         mp = self._mass(phi, psi)
         B_c = shift_moments(effectiveness_matrix(md, phi, psi), mp.com_B)
-        t_plan = np.minimum(np.maximum(eta_plan * T_plan, 0.0), T_max)
         wrench = B_c @ t_plan
         integrate = not inp.landed
         if inp.landed:
@@ -190,19 +196,38 @@ class Mixer:
         return self._outputs(now_us, out, np.zeros(3), np.zeros(3), np.zeros(N_ROTORS, bool), False, handled,
                              joints, np.full(6, np.nan), np.zeros(3))
 
-    def _joint_command(self, now_us: int, inp: MixerInputs) -> JointCommand:
+    def _terms_of(self, plan: NmpcPlan):
+        """(usable, delivered thrust, clamped phi_acc, clamped psi_acc) of one plan: the NMPC
+        plans at 100 Hz and the mixer runs at 250 Hz, so each plan is checked once."""
+        cached = self._plan_terms
+        if cached is not None and cached[0] is plan:
+            return cached[1]
+        n = N_ROTORS
+        T_max = self.model.limits.thrust_max_N
+        eta_plan = np.asarray(getattr(plan, "eta", np.ones(n)), dtype=float)
+        if eta_plan.shape != (n,) or not _finite(eta_plan):
+            eta_plan = np.ones(n)
+        T_plan = np.asarray(plan.T, dtype=float)
+        ok = T_plan.shape == (n,) and _finite(T_plan)
+        t_plan = np.minimum(np.maximum(eta_plan * T_plan, 0.0), T_max) if ok else None
         lim = self.model.limits.joint_acc_max_rad_s2
-        plan = inp.plan
-        if not inp.armed or plan is None:
-            return JointCommand(now_us, np.zeros(N_ROTORS), np.zeros(N_ROTORS))
 
         def clamp(a):
             a = np.asarray(a, dtype=float)
-            if a.shape != (N_ROTORS,):
-                return np.zeros(N_ROTORS)
+            if a.shape != (n,):
+                return np.zeros(n)
             return np.clip(np.where(np.isfinite(a), a, 0.0), -lim, lim)
 
-        return JointCommand(now_us, clamp(plan.phi_acc), clamp(plan.psi_acc))
+        terms = (ok, t_plan, clamp(plan.phi_acc), clamp(plan.psi_acc))
+        self._plan_terms = (plan, terms)
+        return terms
+
+    def _joint_command(self, now_us: int, inp: MixerInputs) -> JointCommand:
+        plan = inp.plan
+        if not inp.armed or plan is None:
+            return JointCommand(now_us, np.zeros(N_ROTORS), np.zeros(N_ROTORS))
+        _, _, phi_acc, psi_acc = self._terms_of(plan)
+        return JointCommand(now_us, phi_acc, psi_acc)
 
     def _outputs(self, now_us, out, un_tau, un_force, sat, ok, handled, joints, wrench, rate_tau) -> MixerOutputs:
         motors = ActuatorMotors(now_us, out.T, out.control, out.pwm_us)

@@ -7,6 +7,7 @@ thrust becomes 0 N (the mixer holds the last good output before it gets here).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,17 +29,23 @@ class MotorOutputs:
 
 def motor_outputs(T_cmd: np.ndarray, thrust_max_N: float, armed: bool, stopped: np.ndarray | None = None,
                   pwm: PwmConfig = PwmConfig()) -> MotorOutputs:
-    T = np.asarray(T_cmd, dtype=float).copy()
-    n = T.size
-    off = np.zeros(n, dtype=bool) if stopped is None else np.asarray(stopped, dtype=bool).copy()
-    if not armed:
-        off[:] = True
-    T[~np.isfinite(T)] = 0.0
-    T = np.clip(T, 0.0, thrust_max_N)
-    T[off] = 0.0
-    control = T / thrust_max_N
-    pwm_us = np.round(pwm.min_us + control * (pwm.max_us - pwm.min_us))
-    pwm_us = np.clip(pwm_us, min(pwm.min_us, pwm.max_us), max(pwm.min_us, pwm.max_us))
-    control[off] = np.nan
-    pwm_us[off] = pwm.disarmed_us
-    return MotorOutputs(T, control, pwm_us)
+    # Plain floats: a handful of numbers per tick, where numpy's per-call cost dominates.
+    T = np.asarray(T_cmd, dtype=float).ravel().tolist()
+    n = len(T)
+    off = [True] * n if not armed else ([False] * n if stopped is None else
+                                        np.asarray(stopped, dtype=bool).ravel().tolist())
+    lo, hi = min(pwm.min_us, pwm.max_us), max(pwm.min_us, pwm.max_us)
+    span = pwm.max_us - pwm.min_us
+    Ts, control, pwm_us = [], [], []
+    for t, o in zip(T, off):
+        t = 0.0 if (t != t or t in (math.inf, -math.inf)) else min(max(t, 0.0), thrust_max_N)
+        if o:
+            Ts.append(0.0)
+            control.append(math.nan)
+            pwm_us.append(pwm.disarmed_us)
+            continue
+        c = t / thrust_max_N
+        Ts.append(t)
+        control.append(c)
+        pwm_us.append(min(max(float(round(pwm.min_us + c * span)), lo), hi))
+    return MotorOutputs(np.array(Ts), np.array(control), np.array(pwm_us))

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from flightstack.lib.rotation import quat_to_dcm
+from flightstack.lib.rotation import quat_to_dcm, skew
 
 N_STATES = 16
 _NEVER = -(2 ** 62)
@@ -303,7 +303,7 @@ class InertialEkf:
         if ex * ex + ey * ey + ez * ez > 2.5e-7:
             # reset Jacobian of the multiplicative attitude error: G = I + [dtheta/2]x; below
             # 1 mrad it changes P by < 1e-3 relative, so it is skipped (as ekf2 always does)
-            G = np.eye(3) + _skew((ex, ey, ez))
+            G = np.eye(3) + skew((ex, ey, ez))
             P = self.kf.P
             P[ITH:ITH + 3, :] = G @ P[ITH:ITH + 3, :]
             P[:, ITH:ITH + 3] = P[:, ITH:ITH + 3] @ G.T
@@ -365,10 +365,6 @@ class InertialEkf:
 
     def R_NB(self) -> np.ndarray:
         return quat_to_dcm(np.array(self.q))
-
-
-def _skew(v) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 def _left_matrix(a: np.ndarray) -> np.ndarray:

@@ -21,6 +21,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+_NOT_FROZEN = np.zeros(3, dtype=bool)
+
+
 def _v3(x) -> np.ndarray:
     return np.asarray(x, dtype=float).reshape(3)
 
@@ -48,7 +51,13 @@ class RateOutput:
 class RateController:
     def __init__(self, config: RateControlConfig = RateControlConfig()):
         self.config = config
+        self._gains(config)
         self.reset()
+
+    def _gains(self, c: RateControlConfig) -> None:
+        # Checked 3-vectors, converted once (the loop runs at 250 Hz).
+        self._kp, self._ki, self._kd = _v3(c.k_p), _v3(c.k_i), _v3(c.k_d)
+        self._kff, self._lim = _v3(c.k_ff), _v3(c.int_lim_Nm)
 
     def reset(self) -> None:
         """Forget the integrator and the derivative history (disarmed, landed)."""
@@ -59,6 +68,7 @@ class RateController:
 
     def configure(self, config: RateControlConfig) -> None:
         self.config = config
+        self._gains(config)
         self._int = np.clip(self._int, -_v3(config.int_lim_Nm), _v3(config.int_lim_Nm))
 
     @property
@@ -83,20 +93,22 @@ class RateController:
         self._w_prev = w_B
         a = 1.0 - math.exp(-2 * math.pi * c.d_cutoff_hz * dt)
         self._dw_f = self._dw_f + a * (dw - self._dw_f)
-        alpha = _v3(c.k_p) * e - _v3(c.k_d) * self._dw_f + _v3(c.k_ff) * w_ref_B
-        frozen = np.zeros(3, dtype=bool)
+        alpha = self._kp * e - self._kd * self._dw_f + self._kff * w_ref_B
+        frozen = _NOT_FROZEN
         if integrate:
-            d_int = inertia_B @ (_v3(c.k_i) * e) * dt
+            d_int = inertia_B @ (self._ki * e) * dt
             if unallocated_torque_B is not None:
                 u = _v3(unallocated_torque_B)
-                if np.all(np.isfinite(u)):
+                if math.isfinite(float(u.sum())):
                     # Torque short of demand in the direction this increment pushes: hold.
-                    frozen = ((u > c.aw_threshold_Nm) & (d_int > 0)) | ((u < -c.aw_threshold_Nm) & (d_int < 0))
-                    d_int = np.where(frozen, 0.0, d_int)
-            lim = _v3(c.int_lim_Nm)
+                    thr = c.aw_threshold_Nm
+                    frozen = ((u > thr) & (d_int > 0)) | ((u < -thr) & (d_int < 0))
+                    if frozen.any():
+                        d_int = np.where(frozen, 0.0, d_int)
+            lim = self._lim
             self._int = np.clip(self._int + d_int, -lim, lim)
         torque = inertia_B @ alpha + self._int
-        return RateOutput(torque, e, self._int.copy(), frozen)
+        return RateOutput(torque, e, self._int.copy(), frozen.copy())
 
 
 def interpolate_rates(t_us: np.ndarray, w_B: np.ndarray, now_us: int) -> np.ndarray | None:
