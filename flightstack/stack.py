@@ -6,6 +6,7 @@ sensor topics on `bus` and calls `scheduler.run_until(now_us)`.
 from __future__ import annotations
 
 from flightstack.bus import Bus
+from flightstack.lib.allocation.posture import PostureTerms
 from flightstack.model.m4 import AGILE, FAULT_TOLERANT, NOMINAL, M4Model
 from flightstack.params import ParamStore
 from flightstack.scheduler import Scheduler
@@ -41,6 +42,8 @@ class FlightStack:
         self.params = params
         self.model = model or model_for(params)
         self.scheduler = Scheduler(profile=profile)
+        # Mass properties and B about the centre of mass, once per posture, for every module.
+        self.posture = PostureTerms(self.model)
         add = self.scheduler.add
         if not truth_state:
             self.estimator = add(EstimatorModule(bus, params, self.model))
@@ -49,4 +52,4 @@ class FlightStack:
         self.commander = add(CommanderModule(bus, params, self.model))
         self.navigator = add(NavigatorModule(bus, params, self.model, storage_dir=storage_dir))
         self.nmpc = add(NmpcModule(bus, params, self.model, articulation=articulation_of(params)))
-        self.mixer = add(MixerModule(bus, params, self.model))
+        self.mixer = add(MixerModule(bus, params, self.model, posture=self.posture))

@@ -7,6 +7,7 @@ Everything is in the body frame (FRD) about the base origin O (the hip-plane cen
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,43 +30,65 @@ class MassProperties:
 
 def mass_properties(model: M4Model, phi: np.ndarray, psi: np.ndarray,
                     mass_model: str = "plant") -> MassProperties:
-    """Vectorised over the legs (this runs twice per 250 Hz tick)."""
+    """In plain floats over the legs: a few hundred flops, where numpy's per-call cost on
+    3-vectors would dominate (this runs every 250 Hz tick)."""
     if mass_model not in MASS_MODELS:
         raise ValueError(f"mass_model must be one of {MASS_MODELS}, got {mass_model!r}")
-    phi = np.asarray(phi, dtype=float)
-    psi = np.asarray(psi, dtype=float)
     L = model.leg_length_m
-    geo = rotor_geometry(model, phi, psi)
-    e_leg = np.zeros((N_ROTORS, 3))  # leg directions
-    e_leg[:, 0], e_leg[:, 2] = geo.d[0], geo.d[2]
-    de_leg = np.zeros((N_ROTORS, 3))
-    de_leg[:, 0], de_leg[:, 2] = geo.dd_dphi[0], geo.dd_dphi[2]
-    hip = np.zeros((N_ROTORS, 3))
-    hip[:, 0], hip[:, 1] = geo.hip[0], geo.hip[1]
-    I_rot = np.array(model.body_inertia_kgm2, dtype=float)
-    eye = np.eye(3)
+    phi_l = np.asarray(phi, dtype=float).tolist()
+    psi_l = np.asarray(psi, dtype=float).tolist()
+    legs_geo = [rotor_geometry(model, phi_l[i], psi_l[i], i=i, m=math) for i in range(N_ROTORS)]
+    Ib = model.body_inertia_kgm2
+    # Symmetric 3x3 sums as (xx, yy, zz, xy, xz, yz).
+    Ixx, Iyy, Izz, Ixy, Ixz, Iyz = float(Ib[0, 0]), float(Ib[1, 1]), float(Ib[2, 2]), 0.0, 0.0, 0.0
     if mass_model == "plant":
         ml, mr = model.leg_link_mass_kg, model.rotor_mass_kg
-        s = np.array([L / 2, L])
-        m_pts = np.repeat([[ml, mr]], N_ROTORS, axis=0).ravel()  # leg 0 link, leg 0 rotor, ...
+        pts = ((ml, L / 2), (mr, L))
         rl = model.rotor_thickness_m / 2  # sitl.urdf.leg_radius_m
-        i_ax, i_pp = ml * rl * rl / 2, ml * (3 * rl * rl + L * L) / 12
-        I_rot = I_rot + N_ROTORS * i_pp * eye + (i_ax - i_pp) * (e_leg.T @ e_leg)
-        n = np.empty((N_ROTORS, 3))  # rotor axes
-        n[:, 0], n[:, 1], n[:, 2] = geo.n
+        la, lp = ml * rl * rl / 2, ml * (3 * rl * rl + L * L) / 12  # link rod: axial, perpendicular
         R, h = model.rotor_radius_m, model.rotor_thickness_m
-        i_ax, i_pp = mr * R * R / 2, mr * (3 * R * R + h * h) / 12
-        I_rot = I_rot + N_ROTORS * i_pp * eye + (i_ax - i_pp) * (n.T @ n)
+        ra, rp = mr * R * R / 2, mr * (3 * R * R + h * h) / 12  # rotor disc
+        iso = N_ROTORS * (lp + rp)
+        Ixx, Iyy, Izz = Ixx + iso, Iyy + iso, Izz + iso
+        for g in legs_geo:  # (i_ax - i_pp) e e' about each part's own axis
+            for k, (ex, ey, ez) in ((la - lp, g.d), (ra - rp, g.n)):
+                Ixx += k * ex * ex
+                Iyy += k * ey * ey
+                Izz += k * ez * ez
+                Ixy += k * ex * ey
+                Ixz += k * ex * ez
+                Iyz += k * ey * ez
     else:
-        s = np.array([L])
-        m_pts = np.full(N_ROTORS, model.leg_mass_kg)
-    k = s.size
-    r = (hip[:, None, :] + s[None, :, None] * e_leg[:, None, :]).reshape(-1, 3)
-    dr = (s[None, :, None] * de_leg[:, None, :]).reshape(-1, 3)
-    legs = np.repeat(np.arange(N_ROTORS), k)
-    m_tot = model.body_mass_kg + float(m_pts.sum())
-    mr_ = m_pts[:, None] * r
-    c = mr_.sum(axis=0) / m_tot
-    I_O = I_rot + eye * float((mr_ * r).sum()) - mr_.T @ r
-    I_c = I_O - m_tot * (float(c @ c) * eye - np.outer(c, c))
-    return MassProperties(m_tot, c, I_c, m_pts, r, dr, legs)
+        pts = ((model.leg_mass_kg, L),)
+    m_pts, r_pts, dr_pts, leg_of = [], [], [], []
+    sx = sy = sz = 0.0  # first moment sum m r
+    for i, g in enumerate(legs_geo):
+        (hx, hy, hz), (dx, dy, dz), (qx, qy, qz) = g.hip, g.d, g.dd_dphi
+        for mj, sj in pts:
+            rx, ry, rz = hx + sj * dx, hy + sj * dy, hz + sj * dz
+            m_pts.append(mj)
+            r_pts.append((rx, ry, rz))
+            dr_pts.append((sj * qx, sj * qy, sj * qz))
+            leg_of.append(i)
+            sx += mj * rx
+            sy += mj * ry
+            sz += mj * rz
+            # point inertia about O: m (|r|^2 I - r r')
+            Ixx += mj * (ry * ry + rz * rz)
+            Iyy += mj * (rx * rx + rz * rz)
+            Izz += mj * (rx * rx + ry * ry)
+            Ixy -= mj * rx * ry
+            Ixz -= mj * rx * rz
+            Iyz -= mj * ry * rz
+    m_tot = model.body_mass_kg + sum(m_pts)
+    cx, cy, cz = sx / m_tot, sy / m_tot, sz / m_tot
+    # parallel axis to the centre of mass
+    Ixx -= m_tot * (cy * cy + cz * cz)
+    Iyy -= m_tot * (cx * cx + cz * cz)
+    Izz -= m_tot * (cx * cx + cy * cy)
+    Ixy += m_tot * cx * cy
+    Ixz += m_tot * cx * cz
+    Iyz += m_tot * cy * cz
+    I_c = np.array([[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]])
+    return MassProperties(m_tot, np.array([cx, cy, cz]), I_c, np.array(m_pts), np.array(r_pts),
+                          np.array(dr_pts), np.array(leg_of))

@@ -1,6 +1,7 @@
 """The mixer core: NMPC plan + measured posture and rates -> rotor commands, each tick.
 
-    B_c      = effectiveness about the centre of mass at the measured joint angles
+    B_c      = effectiveness about the centre of mass at the measured joint angles (the
+               shared posture term, lib/allocation/posture.py)
     wrench   = B_c (eta_plan * T_plan) + [rate-loop corrective torque; 0]
     t        = allocate(B_c, wrench, 0 <= t <= eta_alloc T_max, near eta_plan * T_plan)
     T_cmd    = t / eta_alloc                     (commands, what the ESCs are asked for)
@@ -19,11 +20,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flightstack.lib.allocation.allocator import AllocatorConfig, ControlAllocator
-from flightstack.lib.allocation.effectiveness import shift_moments
-from flightstack.lib.allocation.mass_properties import mass_properties
+from flightstack.lib.allocation.posture import PostureTerms
 from flightstack.lib.allocation.motor_output import PwmConfig, motor_outputs
 from flightstack.lib.rate_control.rate_control import RateControlConfig, RateController, interpolate_rates
-from flightstack.model.m4 import N_ROTORS, M4Model, effectiveness_matrix
+from flightstack.model.m4 import N_ROTORS, M4Model
 from flightstack.topics import (ActuatorMotors, ControlAllocatorStatus, FailureDetectorStatus, JointCommand,
                                 NmpcPlan, VehicleState)
 
@@ -75,16 +75,16 @@ def _bits(mask: int) -> np.ndarray:
 
 
 class Mixer:
-    def __init__(self, model: M4Model, config: MixerConfig = MixerConfig()):
+    def __init__(self, model: M4Model, config: MixerConfig = MixerConfig(), posture: PostureTerms | None = None):
+        """posture: the vehicle's shared posture term (one is made if not given)."""
         self.model = model
         self.config = config
+        self.posture = posture if posture is not None else PostureTerms(model, config.mass_model)
         self.allocator = ControlAllocator(N_ROTORS, config.allocator)
         self.rate = RateController(config.rate)
         self.rejected_count = 0
         self._last_T = np.zeros(N_ROTORS)
         self._unallocated_tau = np.zeros(3)
-        self._posture_key = None
-        self._mp = None
         self._eta_key = None
         self._eta_cached = None
         self._plan_terms: tuple | None = None  # (plan, its checked and clamped terms)
@@ -94,18 +94,13 @@ class Mixer:
             raise ValueError(f"failure_mode must be one of {FAILURE_MODES}, got {config.failure_mode}")
         self.allocator.configure(config.allocator)
         self.rate.configure(config.rate)
+        if config.mass_model != self.posture.mass_model:
+            self.posture = PostureTerms(self.model, config.mass_model)
         self.config = config
 
     @property
     def fallback_count(self) -> int:
         return self.allocator.fallback_count
-
-    def _mass(self, phi: np.ndarray, psi: np.ndarray):
-        key = (np.round(phi, 3).tobytes(), np.round(psi, 3).tobytes())  # 0.06 deg: COM moves < 0.1 mm
-        if key != self._posture_key:
-            self._mp = mass_properties(self.model, phi, psi, self.config.mass_model)
-            self._posture_key = key
-        return self._mp
 
     def allocation_effectiveness(self, failure: FailureDetectorStatus | None) -> tuple[np.ndarray, np.ndarray]:
         """(eta_alloc, stopped) from the failure detector's view and CA_FAILURE_MODE."""
@@ -164,8 +159,8 @@ class Mixer:
         phi = np.asarray(st.phi, dtype=float)
         psi = np.asarray(st.psi, dtype=float)
         w = np.asarray(st.w_B, dtype=float)
-        mp = self._mass(phi, psi)
-        B_c = shift_moments(effectiveness_matrix(md, phi, psi), mp.com_B)
+        term = self.posture.at(phi, psi)
+        mp, B_c = term.mass, term.B_c
         wrench = B_c @ t_plan
         integrate = not inp.landed
         if inp.landed:

@@ -19,8 +19,9 @@ class MixerModule:
     rate_hz = 250.0
 
     def __init__(self, bus: Bus, params: ParamStore, model: M4Model, **opts):
+        """opts: posture (the stack's shared PostureTerms)."""
         self.bus, self.params, self.model = bus, params, model
-        self.core = Mixer(model, mixer_config(params))
+        self.core = Mixer(model, mixer_config(params), posture=opts.get("posture"))
         self._generation = params.generation
         self.last = None  # the last MixerOutputs (tests, telemetry)
 

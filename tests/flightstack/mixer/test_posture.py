@@ -1,0 +1,42 @@
+"""The shared posture term: mass properties and B about the centre of mass at the quantised
+posture, independent of who asks first, recomputed only when the posture moves."""
+import numpy as np
+
+from flightstack.lib.allocation.effectiveness import shift_moments
+from flightstack.lib.allocation.mass_properties import mass_properties
+from flightstack.lib.allocation.posture import QUANTUM_RAD, PostureTerms
+from flightstack.model.m4 import NOMINAL, com_B, effectiveness_matrix
+
+
+def test_term_is_the_mass_properties_and_b_at_the_quantised_posture():
+    rng = np.random.default_rng(3)
+    terms = PostureTerms(NOMINAL)
+    for _ in range(20):
+        phi, psi = rng.uniform(0, 1.5, 4), rng.uniform(0, 1.5, 4)
+        t = terms.at(phi, psi)
+        assert np.abs(t.phi - phi).max() <= QUANTUM_RAD / 2 + 1e-12
+        mp = mass_properties(NOMINAL, t.phi, t.psi)
+        np.testing.assert_array_equal(t.mass.com_B, mp.com_B)
+        np.testing.assert_array_equal(t.mass.inertia_com_B, mp.inertia_com_B)
+        np.testing.assert_array_equal(t.B_c, shift_moments(effectiveness_matrix(NOMINAL, t.phi, t.psi), mp.com_B))
+
+
+def test_shared_term_does_not_depend_on_who_asked_first():
+    phi, psi = np.full(4, 0.3001), np.full(4, 0.1)
+    a, b = PostureTerms(NOMINAL), PostureTerms(NOMINAL)
+    a.at(phi + 0.0003, psi)  # another module asked first, a little off in the same quantum
+    np.testing.assert_array_equal(a.at(phi, psi).B_c, b.at(phi, psi).B_c)
+    assert a.computed == 1  # ... and the second ask was served from the cache
+    a.at(phi + 0.002, psi)
+    assert a.computed == 2  # two quanta away: recomputed
+
+
+def test_mass_properties_symmetric_positive_and_lumped_com_is_m4s():
+    phi, psi = np.array([0.2, 0.9, 0.4, 0.1]), np.array([0.5, 0.0, 1.2, 0.3])
+    mp = mass_properties(NOMINAL, phi, psi)
+    assert abs(mp.mass_kg - NOMINAL.mass_kg) < 1e-12
+    assert np.array_equal(mp.inertia_com_B, mp.inertia_com_B.T)
+    assert np.all(np.linalg.eigvalsh(mp.inertia_com_B) > 0)
+    assert mp.point_r_B.shape == (8, 3) and list(mp.point_leg) == [0, 0, 1, 1, 2, 2, 3, 3]
+    # the lumped model puts all of each leg at its end: its centre of mass is m4.com_B's
+    np.testing.assert_allclose(mass_properties(NOMINAL, phi, psi, "lumped").com_B, com_B(NOMINAL, phi), atol=1e-15)
