@@ -13,8 +13,9 @@ degenerate postures and removed rotors). Condensed form, 4 variables, box constr
     min 1/2 t' P t + q' t,   P = 2 (G'G + lambda I),  q = -2 (G'h + lambda t_pref),
     G = W^1/2 S B,  h = W^1/2 S w,   0 <= t <= t_max
 
-Sparsity is fixed (P dense upper triangle, A = I); each tick updates Px, q, u and solves
-warm-started. OSQP's answer seeds an exact active-set refinement in numpy (OSQP's own polish
+When the unconstrained weighted least-squares answer lies inside the box (clear of every
+bound) it is the optimum and no QP is solved. Otherwise: sparsity is fixed (P dense upper
+triangle, A = I); each tick updates Px, q, u and solves warm-started. OSQP's answer seeds an exact active-set refinement in numpy (OSQP's own polish
 prints to stdout from C), which is lexicographic: the weighted residual first, the
 regulariser only on what is left free. If OSQP fails or hits its time limit, the clipped
 weighted pseudo-inverse answers and `fallback_count` goes up.
@@ -189,8 +190,6 @@ class ControlAllocator:
         lam = self._lam
         GtG = G.T @ G
         Gth = G.T @ h
-        Px = 2.0 * (GtG + lam * self._eye)[self._iu_r, self._iu_c]
-        q = -2.0 * (Gth + lam * t_pref)
         self.solves += 1
         # Warm start: the unconstrained weighted least-squares answer clipped into the box
         # (the optimum itself whenever the demand is feasible), else the previous answer.
@@ -202,10 +201,24 @@ class ControlAllocator:
         except np.linalg.LinAlgError:
             t_unc = None
         if t_unc is not None and math.isfinite(float(t_unc.sum())):
+            tol_b = 1e-6 * max(1.0, float(t_max.max()))
+            if float(t_unc.min()) > tol_b and float((t_max - t_unc).min()) > tol_b:
+                # The unconstrained optimum is inside the box, clear of every bound: it is the
+                # answer, and the box QP has nothing to decide (the usual tick).
+                return self._answer(B, wrench, t_max, t_unc, False, True, 0, "unconstrained")
+            removed = t_max <= 0.0
+            if removed.any():
+                # Removed rotors sit at 0; if the others' optimum is clear of their bounds
+                # it is the answer (the refinement's first active set, solved directly).
+                t = self._solve_fixed(G, h, GtG, Gth, t_pref, removed)
+                if t is not None and float((t_max - t)[~removed].min()) > tol_b and float(t[~removed].min()) > tol_b:
+                    return self._answer(B, wrench, t_max, t, False, True, 0, "unconstrained, removed rotors at 0")
             x_warm = np.minimum(np.maximum(t_unc, 0.0), t_max)
         else:
             t_unc = None
             x_warm = np.minimum(np.maximum(self._last_t, 0.0), t_max)
+        Px = 2.0 * (GtG + lam * self._eye)[self._iu_r, self._iu_c]
+        q = -2.0 * (Gth + lam * t_pref)
         status_val, status, iters, x0, y0 = self._solve(Px, q, t_max, x_warm)
         used_fallback = False
         if (status_val == 1 or status_val == 2) and x0 is not None and math.isfinite(float(x0.sum())):
@@ -219,11 +232,36 @@ class ControlAllocator:
         t, exact = self._refine(G, h, GtG, Gth, t_max, t_pref, x0, t_unc)
         if not exact:
             self.inexact_count += 1
+        return self._answer(B, wrench, t_max, t, used_fallback, exact, iters, status)
+
+    def _answer(self, B, wrench, t_max, t, used_fallback, exact, iters, status) -> Allocation:
         t = np.minimum(np.maximum(t, 0.0), t_max)  # bounds hold whatever the solver did
         self._last_t = t
         achieved = B @ t
         sat = (t_max > 0) & ((t <= 1e-7 * t_max) | (t >= t_max * (1 - 1e-7)))
         return Allocation(t, achieved, wrench - achieved, sat, True, used_fallback, exact, int(iters), status)
+
+    def _lexicographic(self, GtG, Gth, t_pref):
+        """(M, b, lambda): the residual-only normal equations when GtG is well conditioned,
+        else the regularised problem OSQP solves."""
+        ev = np.linalg.eigvalsh(GtG)
+        if not ev[0] > 1e-11 * ev[-1]:
+            lam = self._lam
+            return GtG + lam * self._eye, Gth + lam * t_pref, lam
+        return GtG, Gth, 0.0
+
+    def _solve_fixed(self, G, h, GtG, Gth, t_pref, fixed_at_zero):
+        """The (lexicographic) optimum with the `fixed_at_zero` rotors held at 0, others free."""
+        M, b, lam = self._lexicographic(GtG, Gth, t_pref)
+        fixed = fixed_at_zero.astype(float)
+        free = 1.0 - fixed
+        A = M * np.outer(free, free) + np.diag(fixed)
+        try:
+            t = np.linalg.solve(A, free * b)
+            t = t + np.linalg.solve(A, free * (G.T @ (h - G @ t) - lam * (t - t_pref)))
+        except np.linalg.LinAlgError:
+            return None
+        return t if math.isfinite(float(t.sum())) else None
 
     def _refine(self, G, h, GtG, Gth, t_max, t_pref, x0, t_unc=None):
         """Exact primal active-set iterations seeded with OSQP's active set.
@@ -241,13 +279,7 @@ class ControlAllocator:
                 return t, True
         lower = (x0 <= tol_b) | (t_max <= 0)
         upper = ~lower & (x0 >= t_max - tol_b)
-        lam_used = 0.0
-        M, b = GtG, Gth
-        ev = np.linalg.eigvalsh(GtG)
-        if not ev[0] > 1e-11 * ev[-1]:
-            lam_used = self._lam
-            M = GtG + lam_used * self._eye
-            b = Gth + lam_used * t_pref
+        M, b, lam_used = self._lexicographic(GtG, Gth, t_pref)
         gscale = 1e-9 * max(1.0, float(np.abs(Gth).max()))
         for _ in range(2 * n + 2):
             fixed = (lower | upper).astype(float)
