@@ -37,6 +37,10 @@ def _fields(it):
 @pytest.fixture(scope="module")
 def sitl(tmp_path_factory):
     logs = tmp_path_factory.mktemp("sitl")
+    # Build (and cache) the compiled NMPC here, with no clock running: on a clean clone the
+    # SITL's start-up would otherwise compile it inside connect()'s wall-clock wait.
+    from sitl.sim import SimOptions, Simulation
+    Simulation(SimOptions()).close()
     env = dict(os.environ, M4_MAVLINK_PORT_OFFSET=str(OFFSET))
     m4 = os.path.join(BIN, "m4")
     cmd = [m4, "sitl", "--speed", "1", "--duration", "600", "--log-dir", str(logs)]

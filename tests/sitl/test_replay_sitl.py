@@ -17,6 +17,10 @@ def _free_offset() -> int:
 def test_sitl_session_replays_bit_for_bit(tmp_path):
     off = _free_offset()
     logs = tmp_path / "session"
+    # Build (and cache) the compiled NMPC here, with no clock running: on a clean clone the
+    # SITL's start-up would otherwise compile it inside connect()'s wall-clock wait.
+    from sitl.sim import SimOptions, Simulation
+    Simulation(SimOptions()).close()
     proc = subprocess.Popen([os.path.join(ROOT, ".venv", "bin", "m4"), "sitl", "--speed", "1", "--duration", "10",
                              "--log-dir", str(logs)], cwd=ROOT, env=dict(os.environ, M4_MAVLINK_PORT_OFFSET=str(off)),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
