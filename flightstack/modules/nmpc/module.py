@@ -1,6 +1,17 @@
 """NmpcModule: VehicleState + ReferenceTrajectory + FailureDetectorStatus + VehicleStatus ->
 NmpcPlan, at 100 Hz (the mixer turns its joint accelerations into the one JointCommand).
-The maths is flightstack.lib.nmpc.controller."""
+The maths is flightstack.lib.nmpc.controller.
+
+Effectiveness: FailureDetectorStatus.effectiveness (eta) is the one source; two knobs read it.
+M4_NMPC_FAULT chooses what the NMPC plans with: 0 nothing (all rotors healthy), 1 eta (each
+rotor's delivered thrust bounded by eta T_max, 0 below eta 0.05), 2 a disturbance wrench it
+estimates itself. The plan is delivered thrust; it is published as commands T = delivered /
+eta_used with eta_used beside them. CA_FAILURE_MODE chooses how the mixer turns delivered
+thrust back into commands: 0 as if healthy, 1 flagged rotors removed, 2 eta (rotors below
+M4_CA_ETA_MIN removed). So with M4_NMPC_FAULT 0 and CA_FAILURE_MODE 2 the mixer alone
+compensates; with 1 and 0 the plan avoids a weak rotor but its commands are not scaled up; a
+rotor with eta between 0.05 and M4_CA_ETA_MIN is planned by the NMPC and removed by the mixer,
+which re-allocates its share."""
 from __future__ import annotations
 
 from dataclasses import replace
