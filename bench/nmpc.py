@@ -2,7 +2,8 @@
 timed in the same run on the same closed-loop trajectory (hover, then rotor 4 lost), plus
 each controller's own closed-loop error on that scenario.
 
-Timing: the RTI flies the scenario at 100 Hz on the pybullet plant (true state); at every
+Timing is this thread's CPU time (other load on a shared machine does not count): the RTI
+flies the scenario at 100 Hz on the pybullet plant (true state); at every
 10th tick the two IPOPT baselines solve the same state (each warm-started from its own
 previous solution), so all three see identical problems. The RTI figures are per-tick
 minima over 3 replays of the (deterministic) flight, robust to preemption on shared cores;
@@ -82,14 +83,14 @@ def closed_loop(controller: NmpcController, articulation: str = "full", rotor: i
                 gt = plant.truth()
                 st = vehicle_state(gt, now_us)
                 eff = gt.effectiveness if tell_effectiveness else None
-                t0 = time.perf_counter()
+                t0 = time.thread_time()
                 plan = controller.step(now_us, st, ref, eff, True)
-                flight.solve_ms.append(1e3 * (time.perf_counter() - t0))
+                flight.solve_ms.append(1e3 * (time.thread_time() - t0))
                 if tick % shadow_every == 0:
                     for i, sh in enumerate(shadows):
-                        t1 = time.perf_counter()
+                        t1 = time.thread_time()
                         sh.step(now_us, st, ref, eff, True)
-                        shadow_ms[i].append(1e3 * (time.perf_counter() - t1))
+                        shadow_ms[i].append(1e3 * (time.thread_time() - t1))
                 tick += 1
                 plant.set_motor_thrusts(plan.T)
                 plant.set_joint_accelerations(plan.phi_acc, plan.psi_acc)

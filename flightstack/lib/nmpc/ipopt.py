@@ -12,8 +12,13 @@ import numpy as np
 from flightstack.lib.nmpc.ocp import Ocp
 from flightstack.lib.nmpc.rti import FAILED, MAX_ITER, OK, SolveResult
 
+# The fastest set-up measured for the thesis formulation: the SX graph (expand; the MX graph is
+# 2.6x slower) and the adaptive barrier update (15.5 instead of 17 iterations, -9 %). The exact
+# Hessian is 70 % of the time (about 10 ms per evaluation in CasADi's SX machine); compiling it
+# (jit) did not finish in 20 min, and warm-starting the barrier (warm_start_init_point) saved
+# nothing.
 IPOPT_OPTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 200,
-              "expand": True}  # SX graph: the fast way to run the thesis formulation
+              "expand": True, "ipopt.mu_strategy": "adaptive"}
 
 
 class IpoptSolver:
