@@ -2,7 +2,8 @@
 timed in the same run on the same closed-loop trajectory (hover, then rotor 4 lost), plus
 each controller's own closed-loop error on that scenario.
 
-Timing: the RTI flies the scenario at 100 Hz on the pybullet plant (true state); at every
+Timing is this thread's CPU time (other load on a shared machine does not count): the RTI
+flies the scenario at 100 Hz on the pybullet plant (true state); at every
 10th tick the two IPOPT baselines solve the same state (each warm-started from its own
 previous solution), so all three see identical problems. The RTI figures are per-tick
 minima over 3 replays of the (deterministic) flight, robust to preemption on shared cores;

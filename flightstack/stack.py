@@ -6,6 +6,7 @@ sensor topics on `bus` and calls `scheduler.run_until(now_us)`.
 from __future__ import annotations
 
 from flightstack.bus import Bus
+from flightstack.lib.allocation.posture import PostureTerms
 from flightstack.model.m4 import AGILE, FAULT_TOLERANT, NOMINAL, M4Model
 from flightstack.params import ParamStore
 from flightstack.scheduler import Scheduler
@@ -49,6 +50,9 @@ class FlightStack:
         self.model = model or model_for(params)
         self.scheduler = Scheduler(profile=profile)
         art = articulation_of(params)
-        opts = {"navigator": {"storage_dir": storage_dir}, "nmpc": {"articulation": art}, "envelope": {"articulation": art}}
+        # Mass properties and B about the centre of mass, once per posture, for every module.
+        self.posture = PostureTerms(self.model)
+        opts = {"navigator": {"storage_dir": storage_dir}, "nmpc": {"articulation": art}, "envelope": {"articulation": art},
+                "mixer": {"posture": self.posture}}
         for cls in module_classes(truth_state):
             setattr(self, cls.name, self.scheduler.add(cls(bus, params, self.model, **opts.get(cls.name, {}))))

@@ -78,15 +78,15 @@ def closed_loop(controller: NmpcController, articulation: str = "full", rotor: i
                 gt = plant.truth()
                 st = vehicle_state(gt, now_us)
                 eff = gt.effectiveness if tell_effectiveness else None
-                t0 = time.perf_counter()
+                t0 = time.thread_time()
                 tick_ref = ref if collocate_s is None else _collocated(ref, controller, gt, now_us, collocate_s)
                 plan = controller.step(now_us, st, tick_ref, eff, True)
-                flight.solve_ms.append(1e3 * (time.perf_counter() - t0))
+                flight.solve_ms.append(1e3 * (time.thread_time() - t0))
                 if tick % shadow_every == 0:
                     for i, sh in enumerate(shadows):
-                        t1 = time.perf_counter()
+                        t1 = time.thread_time()
                         sh.step(now_us, st, ref, eff, True)
-                        shadow_ms[i].append(1e3 * (time.perf_counter() - t1))
+                        shadow_ms[i].append(1e3 * (time.thread_time() - t1))
                 tick += 1
                 plant.set_motor_thrusts(plan.T)
                 plant.set_joint_accelerations(plan.phi_acc, plan.psi_acc)
