@@ -53,6 +53,6 @@ class FlightStack:
         # Mass properties and B about the centre of mass, once per posture, for every module.
         self.posture = PostureTerms(self.model)
         opts = {"navigator": {"storage_dir": storage_dir}, "nmpc": {"articulation": art}, "envelope": {"articulation": art},
-                "mixer": {"posture": self.posture}}
+                "mixer": {"posture": self.posture}, "failure_detector": {"posture": self.posture}}
         for cls in module_classes(truth_state):
             setattr(self, cls.name, self.scheduler.add(cls(bus, params, self.model, **opts.get(cls.name, {}))))

@@ -26,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightstack.lib.allocation.effectiveness import cross, shift_moments
-from flightstack.lib.allocation.mass_properties import mass_properties
-from flightstack.model.m4 import SPIN, M4Model, effectiveness_matrix
+from flightstack.lib.allocation.effectiveness import cross
+from flightstack.lib.allocation.posture import PostureTerms
+from flightstack.model.m4 import SPIN, M4Model
 
 
 @dataclass(frozen=True)
@@ -84,7 +84,8 @@ class _Biquad:
 
 
 class EffectivenessEstimator:
-    def __init__(self, model: M4Model, rate_hz: float = 250.0, config: EstimatorConfig = EstimatorConfig()):
+    def __init__(self, model: M4Model, rate_hz: float = 250.0, config: EstimatorConfig = EstimatorConfig(),
+                 posture: PostureTerms | None = None):
         self.model = model
         self.rate_hz = rate_hz
         self.config = config
@@ -98,8 +99,8 @@ class EffectivenessEstimator:
         self.nis = 0.0
         self.updates = 0
         self.raw = None  # (y, Phi, R) of the newest sample, unfiltered
-        self._posture_key = None
-        self._posture = None
+        # Mass properties and B about the centre of mass, shared with the mixer when given.
+        self.posture = posture if posture is not None else PostureTerms(model, config.mass_model)
         self._reset_signal()
 
     def _reset_signal(self) -> None:
@@ -140,13 +141,8 @@ class EffectivenessEstimator:
 
     def _sample_terms(self, accel_B, gyro_B, phi, psi, phi_rate):
         """Measured [tau_c; F] pieces at one sample and the regressor B_c diag(T)."""
-        md = self.model
-        key = (np.round(phi, 3).tobytes(), np.round(psi, 3).tobytes())  # 0.06 deg
-        if key != self._posture_key:
-            self._posture_key = key
-            mp = mass_properties(md, phi, psi, self.config.mass_model)
-            self._posture = (mp, shift_moments(effectiveness_matrix(md, phi, psi), mp.com_B))
-        mp, B_c = self._posture
+        term = self.posture.at(phi, psi)
+        mp, B_c = term.mass, term.B_c
         w = gyro_B
         rdot = mp.point_dr_dphi * phi_rate[mp.point_leg][:, None]
         cdot = (mp.point_mass_kg[:, None] * rdot).sum(axis=0) / mp.mass_kg

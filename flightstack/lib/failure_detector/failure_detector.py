@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flightstack.lib.allocation.posture import PostureTerms
 from flightstack.lib.failure_detector.attitude_check import AttitudeCheckConfig, AttitudeFailureCheck
 from flightstack.lib.failure_detector.effectiveness_estimator import EffectivenessEstimator, EstimatorConfig
 from flightstack.lib.failure_detector.isolation import IsolationConfig, IsolationEvent, RotorFailureIsolator
@@ -43,11 +44,13 @@ class FailureDetectorInputs:
 
 
 class FailureDetector:
-    def __init__(self, model: M4Model, rate_hz: float = 250.0, config: FailureDetectorConfig = FailureDetectorConfig()):
+    def __init__(self, model: M4Model, rate_hz: float = 250.0, config: FailureDetectorConfig = FailureDetectorConfig(),
+                 posture: PostureTerms | None = None):
         self.model = model
         self.rate_hz = rate_hz
         self.config = config
-        self.estimator = EffectivenessEstimator(model, rate_hz, config.estimator)
+        self.posture = posture
+        self.estimator = EffectivenessEstimator(model, rate_hz, config.estimator, posture)
         self.isolator = RotorFailureIsolator(N_ROTORS, config.isolation)
         self.attitude = AttitudeFailureCheck(config.attitude)
         self.sudden = SuddenLossDetector(N_ROTORS, config.sudden)
@@ -61,7 +64,7 @@ class FailureDetector:
     def configure(self, config: FailureDetectorConfig) -> None:
         if config.estimator != self.config.estimator:
             eta, P = self.estimator.eta, self.estimator.P
-            self.estimator = EffectivenessEstimator(self.model, self.rate_hz, config.estimator)
+            self.estimator = EffectivenessEstimator(self.model, self.rate_hz, config.estimator, self.posture)
             self.estimator.eta, self.estimator.P = eta, P
         self.isolator.config = config.isolation
         self.sudden.config = config.sudden

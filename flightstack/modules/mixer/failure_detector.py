@@ -21,7 +21,7 @@ class FailureDetectorModule:
 
     def __init__(self, bus: Bus, params: ParamStore, model: M4Model, **opts):
         self.bus, self.params, self.model = bus, params, model
-        self.core = FailureDetector(model, self.rate_hz, failure_detector_config(params))
+        self.core = FailureDetector(model, self.rate_hz, failure_detector_config(params), posture=opts.get("posture"))
         self._generation = params.generation
         self._imu = bus.subscribe(SensorImu, maxlen=32)
         self._motors = bus.subscribe(ActuatorMotors, maxlen=32)
