@@ -5,7 +5,7 @@ import importlib
 import platform
 import time
 
-NAMES = ("plant", "nmpc", "ekf", "allocator", "stack", "campaign")
+NAMES = ("plant", "nmpc", "ekf", "allocator", "stack", "campaign", "view")
 
 
 def run_benches(name: str = "all", profile: bool = False) -> dict:

@@ -146,6 +146,7 @@ class NmpcPlan:
     t_us: np.ndarray = field(default_factory=lambda: _EMPTY)  # predicted sample times [N+1]
     w_B: np.ndarray = field(default_factory=lambda: _EMPTY)  # predicted body rates [N+1, 3]
     euler: np.ndarray = field(default_factory=lambda: _EMPTY)  # predicted roll, pitch, yaw [N+1, 3]
+    p_N: np.ndarray = field(default_factory=lambda: _EMPTY)  # predicted position, NED, m [N+1, 3]
     T_plan: np.ndarray = field(default_factory=lambda: _EMPTY)  # planned thrusts [N, 4]
     phi_plan: np.ndarray = field(default_factory=lambda: _EMPTY)  # predicted sagittal angles [N+1, 4]
     psi_plan: np.ndarray = field(default_factory=lambda: _EMPTY)  # predicted frontal angles [N+1, 4]

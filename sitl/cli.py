@@ -35,7 +35,7 @@ def cmd_sitl(a) -> int:
     from sitl.serve import serve
     return serve(speed=a.speed, duration_s=a.duration, articulation=a.articulation or "full",
                  seed=a.seed or 0, params=_parse_params(a.param), log_dir=a.log_dir,
-                 truth_state=a.truth_state, signing_key=a.signing_key, instance=a.instance)
+                 truth_state=a.truth_state, signing_key=a.signing_key, instance=a.instance, view=a.view)
 
 
 def cmd_fly(a) -> int:
@@ -48,7 +48,7 @@ def cmd_fly(a) -> int:
 def cmd_scenario(a) -> int:
     from sitl.scenarios.runner import run_scenarios_cli
     return run_scenarios_cli(a.name, sets=a.set, seed=a.seed, json_out=a.json, out_root=a.out,
-                             animate=a.animate)
+                             animate=a.animate, view=a.view)
 
 
 def cmd_demo(a) -> int:
@@ -85,6 +85,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--signing-key", default=None, help="file holding a 32-byte MAVLink 2 signing key (hex)")
     p.add_argument("--instance", type=int, default=0,
                    help="PX4 instance number: every port + N and MAV_SYS_ID default 1 + N")
+    p.add_argument("--view", action="store_true",
+                   help="live 3-D view in the Rerun viewer (and flight.rrd in --log-dir)")
     _add_sim_options(p)
     p.set_defaults(func=cmd_sitl)
 
@@ -105,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", default="runs")
     p.add_argument("--animate", action="store_true", help="also render an animated GIF")
+    p.add_argument("--view", action="store_true", help="watch it fly in the Rerun viewer (flight.rrd is always written)")
     p.set_defaults(func=cmd_scenario)
 
     p = sub.add_parser("demo", help="fly stage2-waypoints faster than real time and summarise")
@@ -127,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--truth-state", action="store_true", help="the graph without the estimator")
     p.set_defaults(func=cmd_wiring)
 
-    for mod in ("mavlink.cli", "sitl.campaign.cli"):  # each area registers its own commands
+    for mod in ("mavlink.cli", "sitl.campaign.cli", "sitl.viewer.cli"):  # each area registers its own commands
         __import__(mod, fromlist=["register"]).register(sub)
 
     a = ap.parse_args(argv)

@@ -70,9 +70,13 @@ def replay_folder(folder: str, out_dir: str | None) -> dict:
     sim = Simulation(opts)
     rec = FlightRecorder()
     sim.bus.taps.append(rec)
+    from sitl.viewer import attach as attach_view
+    view_rec = attach_view(sim, out_dir, name=f"replay of {os.path.basename(folder.rstrip('/'))}")
     sim.runner.edge = JournalInjector(sim, entries)
     sim.runner.edge_period_us = 1  # every tick: inputs land at their exact microsecond
     sim.run_for((meta["end_us"] - sim.now_us) * 1e-6)
+    if view_rec is not None:
+        view_rec.close()
     sim.close()
     if out_dir:
         write_trace(out_dir, sim, rec)

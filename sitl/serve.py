@@ -13,7 +13,7 @@ import time
 def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str = "full", seed: int = 0,
           params: dict | None = None, log_dir: str | None = None, truth_state: bool = False,
           signing_key: str | None = None, config: str = "fault_tolerant", storage_dir: str | None = None,
-          ready_file: str | None = None, instance: int = 0) -> int:
+          ready_file: str | None = None, instance: int = 0, view: bool = False) -> int:
     from mavlink.endpoint import MavlinkEndpoint
     from sitl.sim import SimOptions, Simulation
 
@@ -40,6 +40,10 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
         from sitl.scenarios.recorder import FlightRecorder
         rec = FlightRecorder()
         sim.bus.taps.append(rec)
+    view_rec = None
+    if view:  # live 3-D view, and flight.rrd beside the logs
+        from sitl.viewer import attach as attach_view
+        view_rec = attach_view(sim, log_dir, live=True, name=f"m4 sitl {instance}")
     ulog = None
     tlog_path = os.path.join(log_dir, "flight.tlog") if log_dir else None
     if log_dir:
@@ -73,6 +77,8 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
         endpoint.close()
         if ulog is not None:
             ulog.close()
+        if view_rec is not None:
+            view_rec.close()
         sim.close()
         if rec is not None:
             from sitl.scenarios.runner import write_trace

@@ -133,11 +133,12 @@ class _Progress:
 
 def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = False,
                  animate: bool = False, write_logs: bool = True, profile: bool = False,
-                 on_sim=None) -> dict:
+                 on_sim=None, view: bool = False, record_view: bool = True) -> dict:
     """Fly one scenario; returns its metrics (and writes the run folder if out_dir).
 
     profile=True adds the per-module CPU breakdown; on_sim(sim) is called once the
-    simulation exists (the stack bench attaches a MAVLink endpoint there)."""
+    simulation exists (the stack bench attaches a MAVLink endpoint there). The 3-D view:
+    flight.rrd in the run folder unless record_view=False; view=True also streams it live."""
     from sitl.sim import SimOptions, Simulation
 
     if out_dir:
@@ -153,6 +154,8 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
         on_sim(sim)
     rec = FlightRecorder()
     sim.bus.taps.append(rec)
+    from sitl.viewer import attach as attach_view
+    view_rec = attach_view(sim, out_dir if write_logs and record_view else None, live=view, name=scn.name)
     ulog = None
     if out_dir and write_logs:
         ulog = _start_ulog(sim, os.path.join(out_dir, "flight.ulg"), scn)
@@ -235,6 +238,8 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
     finally:
         if ulog is not None:
             ulog.close()
+        if view_rec is not None:
+            view_rec.close()
     sim.close()
     if out_dir:
         write_trace(out_dir, sim, rec)
@@ -359,7 +364,7 @@ def _summary_row(m: dict) -> str:
 
 
 def run_scenarios_cli(name: str, sets: list[str], seed: int | None, json_out: bool, out_root: str,
-                      animate: bool = False, demo: bool = False) -> int:
+                      animate: bool = False, demo: bool = False, view: bool = False, record_view: bool = True) -> int:
     from sitl.scenarios.schema import builtin_names
     names = builtin_names() if name == "all" else [name]
     overrides = parse_set_args(sets)
@@ -372,7 +377,8 @@ def run_scenarios_cli(name: str, sets: list[str], seed: int | None, json_out: bo
         print(summary_header())
     for scn in scenarios:
         out_dir = new_run_dir(out_root, scn.name)
-        m = run_scenario(scn, out_dir=out_dir, progress=not json_out, animate=animate)
+        m = run_scenario(scn, out_dir=out_dir, progress=not json_out, animate=animate, view=view,
+                         record_view=record_view)
         m["run_dir"] = out_dir
         with open(os.path.join(out_dir, "metrics.json"), "w") as f:
             json.dump({k: v for k, v in m.items() if not k.startswith("_")}, f, indent=1, default=_json_default)

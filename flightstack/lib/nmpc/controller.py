@@ -114,7 +114,7 @@ class NmpcController:
         return NmpcPlan(
             timestamp_us=now_us, timestamp_sample_us=sample_us,
             T=T_plan[k0].copy(), phi_acc=u0[L.phi_acc].copy(), psi_acc=np.asarray(psi_acc, dtype=float).copy(),
-            dt_s=self.cfg.dt_s, t_us=t_nodes, w_B=X[:, L.w].copy(), euler=X[:, L.eul].copy(),
+            dt_s=self.cfg.dt_s, t_us=t_nodes, w_B=X[:, L.w].copy(), euler=X[:, L.eul].copy(), p_N=X[:, L.p].copy(),
             T_plan=T_plan, phi_plan=X[:, L.phi].copy(),
             psi_plan=X[:, L.psi].copy() if L.full else np.zeros((N + 1, 4)),
             status=status, solve_time_us=int(solve_time_us), cost=float(res.cost),
