@@ -107,7 +107,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", default="runs")
     p.add_argument("--animate", action="store_true", help="also render an animated GIF")
-    p.add_argument("--view", action="store_true", help="watch it fly in the Rerun viewer (flight.rrd is always written)")
+    p.add_argument("--view", action="store_true",
+                   help="watch it fly in the Rerun viewer (flight.rrd is always written)")
     p.set_defaults(func=cmd_scenario)
 
     p = sub.add_parser("demo", help="fly stage2-waypoints faster than real time and summarise")

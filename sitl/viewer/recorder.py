@@ -141,7 +141,8 @@ class ViewRecorder:
                      rr.Points3D(pts, colors=[[120, 120, 255]], radii=0.08))
 
     def _on_failure(self, f: FailureInjection) -> None:
-        what = "restored" if f.failure_type == 0 else f"loses {100 * (1.0 if f.failure_type == 1 else f.fraction):.0f} %"
+        lost = 1.0 if f.failure_type == 1 else f.fraction
+        what = "restored" if f.failure_type == 0 else f"loses {100 * lost:.0f} %"
         self._event(f.timestamp_us, f"injected: motor {f.instance or 'all'} {what}", "WARN")
 
     def _on_statustext(self, s: StatusText) -> None:
