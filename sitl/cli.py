@@ -31,8 +31,15 @@ def _parse_params(items: list[str]) -> dict[str, float]:
     return out
 
 
+def _check_view(a) -> None:
+    if a.view:
+        from sitl.viewer import require_display
+        require_display()
+
+
 def cmd_sitl(a) -> int:
     from sitl.serve import serve
+    _check_view(a)
     return serve(speed=a.speed, duration_s=a.duration, articulation=a.articulation or "full",
                  seed=a.seed or 0, params=_parse_params(a.param), log_dir=a.log_dir,
                  truth_state=a.truth_state, signing_key=a.signing_key, instance=a.instance, view=a.view)
@@ -47,6 +54,7 @@ def cmd_fly(a) -> int:
 
 def cmd_scenario(a) -> int:
     from sitl.scenarios.runner import run_scenarios_cli
+    _check_view(a)
     return run_scenarios_cli(a.name, sets=a.set, seed=a.seed, json_out=a.json, out_root=a.out,
                              animate=a.animate, view=a.view)
 

@@ -6,8 +6,43 @@ An edge package: it reads topics like the logger does and is never imported by f
 from __future__ import annotations
 
 import os
+import socket
+import subprocess
+import sys
 
 RRD_NAME = "flight.rrd"
+VIEWER_PORT = 9876  # Rerun's default: SDKs and `rerun` find a running viewer there
+
+
+class ViewerError(ValueError):
+    """The live view cannot start (no display); the message says what to do instead."""
+
+
+def viewer_command(*args: str) -> list[str]:
+    """The viewer shipped in the rerun-sdk wheel, through this Python (no PATH needed)."""
+    return [sys.executable, "-m", "rerun_cli", *args]
+
+
+def _listening(port: int) -> bool:
+    with socket.socket() as s:
+        s.settimeout(0.5)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+def require_display() -> None:
+    """Refuse --view before anything flies when no window can open."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise ViewerError("--view needs a display (DISPLAY or WAYLAND_DISPLAY is not set); without it, "
+                          "fly without --view and open the run's flight.rrd later with `m4 view RUN`")
+
+
+def ensure_viewer(port: int = VIEWER_PORT) -> str:
+    """The gRPC URL of a Rerun viewer on port: one already open, or a new window."""
+    require_display()
+    if not _listening(port):
+        subprocess.Popen(viewer_command("--port", str(port), "--hide-welcome-screen"), start_new_session=True,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return f"rerun+http://127.0.0.1:{port}/proxy"
 
 
 def attach(sim, out_dir: str | None, live: bool = False, name: str = "m4", **kw):

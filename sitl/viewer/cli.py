@@ -13,13 +13,8 @@ import time
 
 import numpy as np
 
+from sitl.viewer import viewer_command
 from sitl.viewer.readback import find_recording, position_at, summary
-
-
-def viewer_command(rrd: str) -> list[str]:
-    """The command that opens `rrd` in the viewer shipped with rerun-sdk (found through this
-    Python, so it works without the venv on PATH)."""
-    return [sys.executable, "-m", "rerun_cli", os.path.abspath(rrd)]
 
 
 def describe(rrd: str) -> str:
@@ -66,11 +61,13 @@ def screenshot(rrd: str, png: str, at_s: float | None, settle_s: float = 12.0,
 def _place_camera(viewer, eye_N, look_at_N) -> None:
     """Point the 3-D view's camera (world NED, m), through the viewer's blueprint API."""
     bp = viewer.get_blueprint(of="recording").blueprint
-    for key in bp:
-        if key.endswith("/EyeControls3D"):
-            viewer.set_blueprint({key: {"EyeControls3D": {
-                "position": list(map(float, eye_N)), "look_target": list(map(float, look_at_N)),
-                "tracking_entity": "/world/m4"}}}, of="recording", mode="partial")
+    for key, arch in bp.items():
+        if "SpatialInformation" in str(arch) or key.endswith("/LineGrid3D"):  # the 3-D view's properties
+            view = key.rsplit("/", 1)[0]
+            viewer.set_blueprint({f"{view}/EyeControls3D": {"EyeControls3D": {
+                "position": list(map(float, eye_N)), "look_target": list(map(float, look_at_N))}}},
+                of="recording", mode="partial")
+            return
 
 
 def _free_tcp_port() -> int:
@@ -85,7 +82,7 @@ def cmd_view(a) -> int:
     if a.screenshot:
         print(f"m4 view: wrote {screenshot(rrd, a.screenshot, a.at)}")
         return 0
-    cmd = viewer_command(rrd)
+    cmd = viewer_command(os.path.abspath(rrd))
     if a.print:
         print(describe(rrd))
         print("viewer command: " + " ".join(cmd))

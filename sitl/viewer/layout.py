@@ -15,14 +15,13 @@ SIGNAL_PANELS = (
 
 
 def blueprint():
-    """The default layout; the camera follows the robot."""
+    """The default layout. The camera frames the whole scene; double-click the robot to
+    follow it (`m4 view --screenshot` places its own camera)."""
     import rerun.blueprint as rrb
 
-    eye = rrb.archetypes.EyeControls3D(tracking_entity="/world/m4")
     scene = rrb.Spatial3DView(
         origin="/world", name="M4 (world NED)",
-        line_grid=rrb.archetypes.LineGrid3D(visible=True, spacing=1.0),
-        eye_controls=eye)
+        line_grid=rrb.archetypes.LineGrid3D(visible=True, spacing=1.0))
     signals = [rrb.TimeSeriesView(origin=f"/signals/{ent}", name=title) for ent, title in SIGNAL_PANELS]
     return rrb.Blueprint(
         rrb.Horizontal(

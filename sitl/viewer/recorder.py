@@ -18,7 +18,7 @@ import uuid
 import numpy as np
 
 from flightstack.lib.navigator.items import POSITIONAL, item_position_ned
-from flightstack.lib.rotation import quat_to_dcm, quat_wxyz_to_xyzw
+from flightstack.lib.rotation import quat_to_dcm
 from flightstack.model.m4 import M4Model
 from flightstack.topics import (ActuatorMotors, FailureDetectorStatus, FailureInjection, GroundTruth,
                                 HomePosition, Mission, NavState, NmpcPlan, ReferenceTrajectory,
@@ -28,11 +28,17 @@ from sitl.viewer.layout import TIMELINE, blueprint
 
 APPLICATION_ID = "m4_flightstack"
 TRAIL_SEGMENT_S = 2.0  # the flown path is drawn in pieces this long (each logged once)
+_NAN3, _NAN4 = np.full(3, np.nan), np.full(4, np.nan)  # not yet published
 
 
 def _columns(rr, t_s, archetype_columns, lengths=None):
     cols = archetype_columns if lengths is None else archetype_columns.partition(lengths)
     return dict(indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t_s, dtype=float))], columns=cols)
+
+
+def _tilt_deg(q_NB: np.ndarray) -> np.ndarray:
+    """Angle between body down and world down (deg) for quaternions [n, 4]."""
+    return np.degrees(np.arccos(np.clip(quat_to_dcm(q_NB.T)[2, 2], -1.0, 1.0)))
 
 
 class ViewRecorder:
@@ -51,8 +57,8 @@ class ViewRecorder:
         if rrd_path is not None:
             sinks.append(rr.FileSink(rrd_path))
         if live:
-            self.rec.spawn(connect=False, hide_welcome_screen=True)
-            sinks.append(rr.GrpcSink())
+            from sitl.viewer import ensure_viewer
+            sinks.append(rr.GrpcSink(ensure_viewer()))
         self.rec.set_sinks(*sinks, default_blueprint=blueprint())
         self.rec.send_recording_name(name)
         self._log_static()
@@ -95,18 +101,17 @@ class ViewRecorder:
         self._next_us = gt.timestamp_us + self.period_us
         t = self._last_t = gt.timestamp_us * 1e-6
         est, fdi, mot = self._est, self._fdi, self._motors
-        nan3, nan4 = np.full(3, np.nan), np.full(4, np.nan)
-        ref_p = nan3
+        ref_p = _NAN3
         if self._ref is not None and len(self._ref.t_us):
-            k = int(np.searchsorted(self._ref.t_us, gt.timestamp_us).clip(0, len(self._ref.t_us) - 1))
+            k = min(int(np.searchsorted(self._ref.t_us, gt.timestamp_us)), len(self._ref.t_us) - 1)
             ref_p = np.asarray(self._ref.p_N[k], dtype=float)
         self._rows.append((
             t, np.asarray(gt.p_N, dtype=float), np.asarray(gt.q_NB, dtype=float),
             np.asarray(gt.phi, dtype=float), np.asarray(gt.psi, dtype=float),
             np.asarray(gt.T, dtype=float), np.asarray(gt.effectiveness, dtype=float),
             np.asarray(fdi.effectiveness, dtype=float) if fdi is not None else np.ones(4),
-            np.asarray(mot.T, dtype=float) if mot is not None else nan4,
-            np.asarray(est.p_N, dtype=float) if est is not None else nan3,
+            np.asarray(mot.T, dtype=float) if mot is not None else _NAN4,
+            np.asarray(est.p_N, dtype=float) if est is not None else _NAN3,
             np.asarray(est.q_NB, dtype=float) if est is not None else None,
             ref_p, float(int(self._mode[0])) if self._mode else math.nan,
             self._plan.solve_time_us * 1e-3 if self._plan is not None else math.nan,
@@ -176,9 +181,9 @@ class ViewRecorder:
             r_B, n_B = scene.rotors_B(self.model, np.array(phi), np.array(psi))
             x4 = [4] * n
             rec.send_columns("world/m4", **_columns(rr, t, rr.Transform3D.columns(
-                translation=p, quaternion=np.array([quat_wxyz_to_xyzw(qi) for qi in q]))))
+                translation=p, quaternion=q[:, [1, 2, 3, 0]])))  # Rerun wants x, y, z, w
             rec.send_columns("world/m4/legs", **_columns(rr, t, rr.LineStrips3D.columns(
-                strips=list(scene.leg_strips(self.model, r_B).reshape(-1, 2, 3))), x4))
+                strips=scene.leg_strips(self.model, r_B).reshape(-1, 2, 3)), x4))
             colors = scene.effectiveness_colors(eff_est).reshape(-1, 3)
             rec.send_columns("world/m4/rotors", **_columns(rr, t, rr.Cylinders3D.columns(
                 centers=r_B.reshape(-1, 3), quaternions=scene.disc_quaternions_xyzw(n_B).reshape(-1, 4),
@@ -186,9 +191,8 @@ class ViewRecorder:
             rec.send_columns("world/m4/thrust", **_columns(rr, t, rr.Arrows3D.columns(
                 origins=r_B.reshape(-1, 3), vectors=scene.thrust_vectors(n_B, T).reshape(-1, 3),
                 colors=colors), x4))
-            tilt = np.degrees(np.arccos(np.clip([quat_to_dcm(qi)[2, 2] for qi in q], -1.0, 1.0)))
-            tilt_est = [math.degrees(math.acos(max(-1.0, min(1.0, quat_to_dcm(qi)[2, 2])))) if qi is not None
-                        else math.nan for qi in q_est]
+            tilt = _tilt_deg(q)
+            tilt_est = _tilt_deg(np.array([qi if qi is not None else np.full(4, np.nan) for qi in q_est]))
             for ent, vals in (("altitude_m/true", -p[:, 2]), ("altitude_m/estimated", -np.array(p_est)[:, 2]),
                               ("altitude_m/reference", -np.array(ref_p)[:, 2]), ("tilt_deg/true", tilt),
                               ("tilt_deg/estimated", np.array(tilt_est)), ("thrust_N/commanded", np.array(T_cmd)),
@@ -204,8 +208,10 @@ class ViewRecorder:
                                   ("world/reference", self._refs, [0, 170, 255])):
             if items:
                 ts, strips = zip(*items)
+                same = all(x.shape == strips[0].shape for x in strips)  # one array: Rerun's fast path
                 rec.send_columns(ent, **_columns(rr, ts, rr.LineStrips3D.columns(
-                    strips=list(strips), colors=[color] * len(strips), radii=[0.015] * len(strips))))
+                    strips=np.stack(strips) if same else list(strips), colors=[color] * len(strips),
+                    radii=[0.015] * len(strips))))
                 items.clear()
 
     def _log_trail(self, t_s: float) -> None:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from flightstack.model.m4 import N_ROTORS, M4Model, rotor_geometry_np
+from flightstack.model.m4 import N_ROTORS, M4Model, rotor_geometry
 
 # Arrow length per newton of thrust: hover (~15 N) draws about the leg length.
 THRUST_ARROW_M_PER_N = 0.015
@@ -25,13 +25,17 @@ def hips_B(model: M4Model) -> np.ndarray:
 
 
 def rotors_B(model: M4Model, phi: np.ndarray, psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rotor centres and thrust axes for a batch: phi, psi [n, 4] -> r_B, n_B [n, 4, 3]."""
+    """Rotor centres and thrust axes for a batch: phi, psi [n, 4] -> r_B, n_B [n, 4, 3].
+
+    The model's own rotor_geometry, evaluated with numpy on a column of samples per rotor."""
     phi = np.atleast_2d(np.asarray(phi, dtype=float))
     psi = np.atleast_2d(np.asarray(psi, dtype=float))
     r = np.empty(phi.shape + (3,))
     n = np.empty(phi.shape + (3,))
-    for k in range(phi.shape[0]):
-        r[k], n[k] = rotor_geometry_np(model, phi[k], psi[k])
+    for i in range(N_ROTORS):
+        ri, ni = rotor_geometry(model, i, phi[:, i], psi[:, i], m=np)
+        r[:, i] = np.stack(np.broadcast_arrays(*ri), axis=-1)
+        n[:, i] = np.stack(np.broadcast_arrays(*ni), axis=-1)
     return r, n
 
 
