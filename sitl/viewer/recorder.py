@@ -13,6 +13,7 @@ Timeline: `sim_time`, simulated seconds since the simulation started.
 from __future__ import annotations
 
 import math
+import sys
 import uuid
 
 import numpy as np
@@ -76,6 +77,7 @@ class ViewRecorder:
         self._mode = None
         self.samples = 0
         self.closed = False
+        self.failed: str | None = None
         self._handlers = {
             GroundTruth: self._on_truth, VehicleState: self._keep("_est"),
             FailureDetectorStatus: self._keep("_fdi"), ActuatorMotors: self._keep("_motors"),
@@ -87,8 +89,12 @@ class ViewRecorder:
     # ---- bus tap ------------------------------------------------------------------------
     def __call__(self, msg) -> None:
         h = self._handlers.get(type(msg))
-        if h is not None:
-            h(msg)
+        if h is not None and not self.failed:
+            try:
+                h(msg)
+            except Exception as e:  # a recording must never bring the flight down
+                self.failed = f"{type(e).__name__}: {e}"
+                print(f"m4: 3-D view recording stopped: {self.failed}", file=sys.stderr)
 
     def _keep(self, attr: str):
         def keep(msg) -> None:
@@ -227,8 +233,13 @@ class ViewRecorder:
         if self.closed:
             return
         self.closed = True
-        self.flush()
-        if len(self._trail) > 1:
-            self._log_trail(self._last_t)
-        self.rec.flush()
-        self.rec.disconnect()
+        try:
+            if not self.failed:
+                self.flush()
+                if len(self._trail) > 1:
+                    self._log_trail(self._last_t)
+            self.rec.flush()
+            self.rec.disconnect()
+        except Exception as e:  # as above: the run's other outputs still get written
+            self.failed = f"{type(e).__name__}: {e}"
+            print(f"m4: 3-D view recording not finished: {self.failed}", file=sys.stderr)

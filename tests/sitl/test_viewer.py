@@ -145,3 +145,17 @@ def test_effectiveness_colours_run_red_to_green():
     assert tuple(c[0]) == (220, 40, 40) and tuple(c[2]) == (40, 190, 80)
     assert tuple(c[3]) == tuple(c[0]) and tuple(c[4]) == tuple(c[2])
     assert c[1][0] > c[1][2] and c[1][1] > c[0][1]
+
+
+def test_a_failing_recording_never_stops_the_flight(tmp_path, capsys):
+    from flightstack.lib.geo import LocalProjection
+    from flightstack.topics import GroundTruth
+    from sitl.viewer.recorder import ViewRecorder
+    rec = ViewRecorder(NOMINAL, LocalProjection(), rrd_path=str(tmp_path / RRD_NAME), flush_every_s=0.0)
+    z3, z4 = np.zeros(3), np.zeros(4)
+    bad = GroundTruth(timestamp_us=0, p_N=np.zeros(2), v_N=z3, q_NB=np.array([1.0, 0, 0, 0]), w_B=z3, a_N=z3,
+                      phi=z4, psi=z4, phi_rate=z4, psi_rate=z4, T=z4, effectiveness=np.ones(4))
+    rec(bad)  # a malformed sample: the tap reports and stops recording, the caller goes on
+    assert rec.failed and "3-D view recording stopped" in capsys.readouterr().err
+    rec(bad)
+    rec.close()
