@@ -364,7 +364,7 @@ def _summary_row(m: dict) -> str:
 
 
 def run_scenarios_cli(name: str, sets: list[str], seed: int | None, json_out: bool, out_root: str,
-                      animate: bool = False, demo: bool = False, view: bool = False, record_view: bool = True) -> int:
+                      animate: bool = False, demo: bool = False, view: bool = False) -> int:
     from sitl.scenarios.schema import builtin_names
     names = builtin_names() if name == "all" else [name]
     overrides = parse_set_args(sets)
@@ -377,8 +377,7 @@ def run_scenarios_cli(name: str, sets: list[str], seed: int | None, json_out: bo
         print(summary_header())
     for scn in scenarios:
         out_dir = new_run_dir(out_root, scn.name)
-        m = run_scenario(scn, out_dir=out_dir, progress=not json_out, animate=animate, view=view,
-                         record_view=record_view)
+        m = run_scenario(scn, out_dir=out_dir, progress=not json_out, animate=animate, view=view)
         m["run_dir"] = out_dir
         with open(os.path.join(out_dir, "metrics.json"), "w") as f:
             json.dump({k: v for k, v in m.items() if not k.startswith("_")}, f, indent=1, default=_json_default)
