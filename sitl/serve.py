@@ -40,10 +40,6 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
         from sitl.scenarios.recorder import FlightRecorder
         rec = FlightRecorder()
         sim.bus.taps.append(rec)
-    view_rec = None
-    if view:  # live 3-D view, and flight.rrd beside the logs
-        from sitl.viewer import attach as attach_view
-        view_rec = attach_view(sim, log_dir, live=True, name=f"m4 sitl {instance}")
     ulog = None
     tlog_path = os.path.join(log_dir, "flight.tlog") if log_dir else None
     if log_dir:
@@ -61,6 +57,10 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
     endpoint = MavlinkEndpoint(sim.bus, sim.params, tlog=tlog_path, signing_key=key, instance=instance,
                                setup_signing_link="api")
     endpoint.start()
+    view_rec = None
+    if view:  # live 3-D view, and flight.rrd beside the logs
+        from sitl.viewer import attach as attach_view
+        view_rec = attach_view(sim, log_dir, live=True, name=f"m4 sitl {instance}")
     sim.runner.edge = endpoint.poll
     gcs, api = endpoint.links["gcs"].config, endpoint.links["api"].config
     print(f"m4 sitl: serving MAVLink (GCS udp {gcs.bind_port} -> {gcs.remote_port}, "

@@ -19,7 +19,8 @@ from sitl.viewer.readback import find_recording, position_at, summary
 
 def describe(rrd: str) -> str:
     s = summary(rrd)
-    lines = [f"recording {s.path}: sim_time {s.t_min_s:.2f} .. {s.t_max_s:.2f} s, {len(s.entities)} entities"]
+    span = f"sim_time {s.t_min_s:.2f} .. {s.t_max_s:.2f} s" if s.t_min_s <= s.t_max_s else "no samples on sim_time"
+    lines = [f"recording {s.path}: {span}, {len(s.entities)} entities"]
     trail = [e for e in s.entities if e.startswith("/world/trail/")]
     for ent, rows in s.entities.items():
         if ent not in trail:
@@ -42,7 +43,7 @@ def screenshot(rrd: str, png: str, at_s: float | None, settle_s: float = 12.0,
     import rerun_cli
     exe = os.path.join(os.path.dirname(rerun_cli.__file__), "rerun")  # the viewer in the wheel
     viewer = rr.Viewer.spawn(headless=True, port=_free_tcp_port(), hide_welcome_screen=True,
-                             executable_path=exe)
+                             executable_path=exe, extra_args=["--window-size", "1600x1000"])
     try:
         viewer.open(os.path.abspath(rrd))
         viewer.set_time(TIMELINE, duration=t, play_state="paused")
@@ -52,7 +53,10 @@ def screenshot(rrd: str, png: str, at_s: float | None, settle_s: float = 12.0,
         while viewer.get_state().loading and time.monotonic() < deadline:
             time.sleep(0.5)
         time.sleep(settle_s)  # let chunks arrive and the viewer's start-up notices fade
-        viewer.save_screenshot(os.path.abspath(png))
+        try:
+            viewer.save_screenshot(os.path.abspath(png))
+        except TimeoutError:  # a software rasteriser on a busy machine: one more go
+            viewer.save_screenshot(os.path.abspath(png))
     finally:
         viewer.quit()
     return png

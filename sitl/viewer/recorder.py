@@ -148,8 +148,8 @@ class ViewRecorder:
         pts = np.array([p for p in pts if np.all(np.isfinite(p))]).reshape(-1, 3)
         self.rec.set_time(TIMELINE, duration=m.timestamp_us * 1e-6)
         rr = self.rr
-        self.rec.log("world/mission", rr.LineStrips3D([pts], colors=[[120, 120, 255]], radii=0.02),
-                     rr.Points3D(pts, colors=[[120, 120, 255]], radii=0.08))
+        self.rec.log("world/mission", rr.LineStrips3D([pts], colors=[[120, 120, 255]], radii=0.008),
+                     rr.Points3D(pts, colors=[[120, 120, 255]], radii=0.06))
 
     def _on_failure(self, f: FailureInjection) -> None:
         lost = 1.0 if f.failure_type == 1 else f.fraction
@@ -210,21 +210,21 @@ class ViewRecorder:
             self._trail_t0 = t[0] if self._trail_t0 is None else self._trail_t0
             if t[-1] - self._trail_t0 >= TRAIL_SEGMENT_S:
                 self._log_trail(t[-1])
-        for ent, items, color in (("world/nmpc_horizon", self._horizons, [255, 140, 0]),
-                                  ("world/reference", self._refs, [0, 170, 255])):
+        for ent, items, color, width in (("world/nmpc_horizon", self._horizons, [255, 140, 0], 0.03),
+                                         ("world/reference", self._refs, [0, 170, 255], 0.012)):
             if items:
                 ts, strips = zip(*items)
                 same = all(x.shape == strips[0].shape for x in strips)  # one array: Rerun's fast path
                 rec.send_columns(ent, **_columns(rr, ts, rr.LineStrips3D.columns(
                     strips=np.stack(strips) if same else list(strips), colors=[color] * len(strips),
-                    radii=[0.015] * len(strips))))
+                    radii=[width] * len(strips))))
                 items.clear()
 
     def _log_trail(self, t_s: float) -> None:
         pts = np.array(self._trail)
         self.rec.set_time(TIMELINE, duration=t_s)
         self.rec.log(f"world/trail/{self._trail_count:05d}", self.rr.LineStrips3D(
-            [pts], colors=[[200, 200, 200]], radii=0.01))
+            [pts], colors=[[220, 220, 220]], radii=0.015))
         self._trail_count += 1
         self._trail, self._trail_t0 = [pts[-1]], t_s  # keep the joint so pieces connect
 

@@ -5,6 +5,7 @@ signals, on one sim_time timeline that spans the flight."""
 import os
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -155,7 +156,20 @@ def test_a_failing_recording_never_stops_the_flight(tmp_path, capsys):
     z3, z4 = np.zeros(3), np.zeros(4)
     bad = GroundTruth(timestamp_us=0, p_N=np.zeros(2), v_N=z3, q_NB=np.array([1.0, 0, 0, 0]), w_B=z3, a_N=z3,
                       phi=z4, psi=z4, phi_rate=z4, psi_rate=z4, T=z4, effectiveness=np.ones(4))
-    rec(bad)  # a malformed sample: the tap reports and stops recording, the caller goes on
-    assert rec.failed and "3-D view recording stopped" in capsys.readouterr().err
-    rec(bad)
-    rec.close()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Rerun's own warning about the bad array
+        rec(bad)  # a malformed sample: the tap reports and stops recording, the caller goes on
+        assert rec.failed and "3-D view recording stopped" in capsys.readouterr().err
+        rec(bad)
+        rec.close()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the display check is Linux's")
+def test_view_without_a_display_is_refused_before_anything_flies(tmp_path, monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["scenario", "stage2-hover", "--view", "--out", str(tmp_path / "runs")]) == 2
+    assert "--view needs a display" in capsys.readouterr().err
+    assert main(["sitl", "--view", "--duration", "1", "--log-dir", str(tmp_path / "sitl")]) == 2
+    assert "--view needs a display" in capsys.readouterr().err
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "sitl").exists()
