@@ -31,7 +31,7 @@ def describe(rrd: str) -> str:
 
 
 def screenshot(rrd: str, png: str, at_s: float | None, settle_s: float = 12.0,
-               eye_offset_N=(-2.0, -1.6, -1.0)) -> str:
+               eye_offset_N=(-1.5, -1.9, -0.9)) -> str:
     """Render the recording at sim time at_s (the end if None) in a headless viewer and save
     a PNG, the camera eye_offset_N (NED, m) from the robot and looking at it. Needs a
     graphics adapter (a GPU, or Mesa's lavapipe); no window or display."""
