@@ -32,8 +32,9 @@ def _listening(port: int) -> bool:
 def require_display() -> None:
     """Refuse --view before anything flies when no window can open."""
     if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise ViewerError("--view needs a display (DISPLAY or WAYLAND_DISPLAY is not set); without it, "
-                          "fly without --view and open the run's flight.rrd later with `m4 view RUN`")
+        raise ViewerError("the viewer needs a display (DISPLAY or WAYLAND_DISPLAY is not set): fly without "
+                          "--view and open flight.rrd where there is one (`m4 view RUN`), or use "
+                          "`m4 view RUN --print` / `--screenshot PNG` here")
 
 
 def ensure_viewer(port: int = VIEWER_PORT) -> str:

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from sitl.viewer import viewer_command
+from sitl.viewer import require_display, viewer_command
 from sitl.viewer.readback import find_recording, position_at, summary
 
 
@@ -36,11 +36,11 @@ def screenshot(rrd: str, png: str, at_s: float | None, settle_s: float = 12.0,
     a PNG, the camera eye_offset_N (NED, m) from the robot and looking at it. Needs a
     graphics adapter (a GPU, or Mesa's lavapipe); no window or display."""
     import rerun as rr
+    import rerun_cli
 
     from sitl.viewer.layout import TIMELINE
     s = summary(rrd)
     t = s.t_max_s if at_s is None else min(max(at_s, s.t_min_s), s.t_max_s)
-    import rerun_cli
     exe = os.path.join(os.path.dirname(rerun_cli.__file__), "rerun")  # the viewer in the wheel
     viewer = rr.Viewer.spawn(headless=True, port=_free_tcp_port(), hide_welcome_screen=True,
                              executable_path=exe, extra_args=["--window-size", "1600x1000"])
@@ -91,6 +91,7 @@ def cmd_view(a) -> int:
         print(describe(rrd))
         print("viewer command: " + " ".join(cmd))
         return 0
+    require_display()
     print(f"m4 view: opening {rrd} in the Rerun viewer", file=sys.stderr)
     return subprocess.call(cmd)
 

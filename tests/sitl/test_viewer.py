@@ -169,7 +169,7 @@ def test_view_without_a_display_is_refused_before_anything_flies(tmp_path, monke
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert main(["scenario", "stage2-hover", "--view", "--out", str(tmp_path / "runs")]) == 2
-    assert "--view needs a display" in capsys.readouterr().err
+    assert "the viewer needs a display" in capsys.readouterr().err
     assert main(["sitl", "--view", "--duration", "1", "--log-dir", str(tmp_path / "sitl")]) == 2
-    assert "--view needs a display" in capsys.readouterr().err
+    assert "the viewer needs a display" in capsys.readouterr().err
     assert not (tmp_path / "runs").exists() and not (tmp_path / "sitl").exists()
