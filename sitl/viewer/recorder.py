@@ -19,7 +19,7 @@ import uuid
 import numpy as np
 
 from flightstack.lib.navigator.items import POSITIONAL, item_position_ned
-from flightstack.lib.rotation import quat_to_dcm
+from flightstack.lib.rotation import tilt_rad
 from flightstack.model.m4 import M4Model
 from flightstack.topics import (ActuatorMotors, FailureDetectorStatus, FailureInjection, GroundTruth,
                                 HomePosition, Mission, NavState, NmpcPlan, ReferenceTrajectory,
@@ -35,11 +35,6 @@ _NAN3, _NAN4 = np.full(3, np.nan), np.full(4, np.nan)  # not yet published
 def _columns(rr, t_s, archetype_columns, lengths=None):
     cols = archetype_columns if lengths is None else archetype_columns.partition(lengths)
     return dict(indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t_s, dtype=float))], columns=cols)
-
-
-def _tilt_deg(q_NB: np.ndarray) -> np.ndarray:
-    """Angle between body down and world down (deg) for quaternions [n, 4]."""
-    return np.degrees(np.arccos(np.clip(quat_to_dcm(q_NB.T)[2, 2], -1.0, 1.0)))
 
 
 class ViewRecorder:
@@ -197,8 +192,8 @@ class ViewRecorder:
             rec.send_columns("world/m4/thrust", **_columns(rr, t, rr.Arrows3D.columns(
                 origins=r_B.reshape(-1, 3), vectors=scene.thrust_vectors(n_B, T).reshape(-1, 3),
                 colors=colors), x4))
-            tilt = _tilt_deg(q)
-            tilt_est = _tilt_deg(np.array([qi if qi is not None else np.full(4, np.nan) for qi in q_est]))
+            tilt = np.degrees([tilt_rad(qi) for qi in q])
+            tilt_est = np.degrees([tilt_rad(qi) if qi is not None else math.nan for qi in q_est])
             for ent, vals in (("altitude_m/true", -p[:, 2]), ("altitude_m/estimated", -np.array(p_est)[:, 2]),
                               ("altitude_m/reference", -np.array(ref_p)[:, 2]), ("tilt_deg/true", tilt),
                               ("tilt_deg/estimated", np.array(tilt_est)), ("thrust_N/commanded", np.array(T_cmd)),

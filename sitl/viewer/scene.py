@@ -27,16 +27,11 @@ def hips_B(model: M4Model) -> np.ndarray:
 def rotors_B(model: M4Model, phi: np.ndarray, psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rotor centres and thrust axes for a batch: phi, psi [n, 4] -> r_B, n_B [n, 4, 3].
 
-    The model's own rotor_geometry, evaluated with numpy on a column of samples per rotor."""
+    The model's own rotor_geometry, which broadcasts over a leading axis of samples."""
     phi = np.atleast_2d(np.asarray(phi, dtype=float))
     psi = np.atleast_2d(np.asarray(psi, dtype=float))
-    r = np.empty(phi.shape + (3,))
-    n = np.empty(phi.shape + (3,))
-    for i in range(N_ROTORS):
-        ri, ni = rotor_geometry(model, i, phi[:, i], psi[:, i], m=np)
-        r[:, i] = np.stack(np.broadcast_arrays(*ri), axis=-1)
-        n[:, i] = np.stack(np.broadcast_arrays(*ni), axis=-1)
-    return r, n
+    g = rotor_geometry(model, phi, psi)
+    return np.stack(np.broadcast_arrays(*g.r), axis=-1), np.stack(np.broadcast_arrays(*g.n), axis=-1)
 
 
 def leg_strips(model: M4Model, r_B: np.ndarray) -> np.ndarray:
