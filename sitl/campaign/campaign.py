@@ -82,7 +82,11 @@ def run_campaign(path: str | Campaign, out_dir: str | Path | None = None, worker
     try:
         if ray_address:
             from sitl.campaign.ray_runner import run_ray
-            run_ray(ray_address, camp.runner, todo, on_result, camp.timeout_s)
+            def on_resubmit(spec: RunSpec, why: str) -> None:
+                if progress:
+                    print(f"\ncampaign {camp.name}: run {spec.run_id} lost its node ({why[:120]}); "
+                          f"running it again", file=sys.stderr, flush=True)
+            run_ray(ray_address, camp.runner, todo, on_result, camp.timeout_s, on_resubmit=on_resubmit)
         else:
             from sitl.campaign.pool import run_local
             run_local(camp.runner, todo, on_result, workers, camp.timeout_s)

@@ -35,3 +35,34 @@ def touch(overrides, seed):
     """Leaves a marker: proves whether any run started."""
     open(os.environ["M4_TEST_MARKER"], "a").write("ran\n")
     return quick(overrides, seed)
+
+
+
+def _hold(overrides, seed):
+    """Log "start <rotor>-<seed> <node> <pid>" to $M4_TEST_MARKER, wait (at most 120 s) for
+    the file $M4_TEST_RELEASE, log "done ...". The result depends only on (overrides, seed)."""
+    import ray
+    node = ray.get_runtime_context().get_node_id() if ray.is_initialized() else "local"
+    tag = f"{overrides.get('fault.rotor')}-{seed} {node} {os.getpid()}"
+    with open(os.environ["M4_TEST_MARKER"], "a") as f:
+        f.write(f"start {tag}\n")
+    t0 = time.monotonic()
+    while not os.path.exists(os.environ["M4_TEST_RELEASE"]) and time.monotonic() - t0 < 120:
+        time.sleep(0.05)
+    with open(os.environ["M4_TEST_MARKER"], "a") as f:
+        f.write(f"done {tag}\n")
+    return {k: v for k, v in quick(overrides, seed).items() if k != "pid"}
+
+
+def held(overrides, seed):
+    """Every run held until released: runs in flight on a node a test then kills."""
+    return _hold(overrides, seed)
+
+
+def held_rotor4(overrides, seed):
+    """Only the rotor-4 runs held: the others finish, the held ones are in flight."""
+    if overrides.get("fault.rotor") == 4:
+        return _hold(overrides, seed)
+    with open(os.environ["M4_TEST_MARKER"], "a") as f:
+        f.write(f"start {overrides.get('fault.rotor')}-{seed} - {os.getpid()}\n")
+    return {k: v for k, v in quick(overrides, seed).items() if k != "pid"}
