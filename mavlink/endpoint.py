@@ -165,6 +165,7 @@ class MavlinkEndpoint:
         self.counters["polls"] += 1
         ctx = self.ctx
         ctx.now_us = now_us
+        ctx.wall_us = int(self._clock() * 1e6)
         ctx.reached_events = []
         if self.signing.enabled:
             self.signing.advance_clock(timestamp_from_unix(self._clock()))

@@ -64,6 +64,8 @@ def replay_folder(folder: str, out_dir: str | None) -> dict:
     o = dict(meta["options"])
     o["wind_N"] = tuple(o.get("wind_N", (0, 0, 0)))
     o["journal_path"] = os.path.join(out_dir, "inputs.jsonl") if out_dir else None
+    # As fast as possible, but the flight's SIM_SPEED kept: timeouts scale with it.
+    o["params"] = {"SIM_SPEED": o.get("speed", 0.0), **o.get("params", {})}
     o["speed"] = 0.0
     opts = SimOptions(**o)
     entries = list(journal.read(os.path.join(folder, "inputs.jsonl")))

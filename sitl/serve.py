@@ -10,6 +10,18 @@ import sys
 import time
 
 
+def _report_rtf(rtf, sim) -> None:
+    """The machine cannot keep the asked pace: say so on the console and to the GCS."""
+    said = rtf.update(time.perf_counter(), sim.now_us)
+    if said is None:
+        return
+    from flightstack.topics import StatusText
+    text, warning = said
+    print(f"m4 sitl: {text}" + (" (the machine is busy: simulated time runs slower than asked)"
+                                if warning else ""), file=sys.stderr, flush=True)
+    sim.bus.publish(StatusText(sim.now_us, text, 4 if warning else 6))  # MAV_SEVERITY_WARNING / INFO
+
+
 def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str = "full", seed: int = 0,
           params: dict | None = None, log_dir: str | None = None, truth_state: bool = False,
           signing_key: str | None = None, config: str = "fault_tolerant", storage_dir: str | None = None,
@@ -66,9 +78,12 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
         open(ready_file, "w").write("ready\n")
     end_us = None if duration_s is None else int(duration_s * 1e6)
     wall0 = time.perf_counter()
+    from sitl.realtime import RealTimeMonitor
+    rtf = RealTimeMonitor(speed)
     try:
         while not stop["flag"] and (end_us is None or sim.now_us < end_us):
             sim.run_for(0.05)
+            _report_rtf(rtf, sim)
     finally:
         endpoint.close()
         if ulog is not None:

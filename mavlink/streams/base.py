@@ -40,6 +40,7 @@ class TelemetryContext:
         self.bus, self.params = bus, params
         self.sysid, self.compid = sysid, compid
         self.now_us = 0
+        self.wall_us = None  # the edge's wall clock at this poll (HEARTBEAT keeps >= 1 Hz of it)
         self.missions: dict = {}  # endpoint's copy of the last accepted plan per type
         self.mission_result = None
         self.reached_events: list[int] = []  # seq reached since the last poll

@@ -1,6 +1,10 @@
 """HEARTBEAT at a constant 1 Hz and the stream rates, all in simulated time: polled 10 s of
-sim time as fast as the machine goes, the counts are exact."""
+sim time with the wall clock standing still, the counts are exact. HEARTBEAT also keeps 1 Hz
+of wall time when the simulation lags (a ground station's link check runs on wall time)."""
 import math
+
+import pytest
+from mav_harness import Harness
 
 from flightstack.topics import ArmingState, FailsafeAction, NavState
 
@@ -10,7 +14,45 @@ def _drain(c, into):
         into.append(m)
 
 
-def test_rates_in_simulated_time(harness):
+@pytest.fixture
+def still():
+    """The wall clock stands still: only simulated time schedules the streams."""
+    h = Harness(clock=lambda: 1.8e9)
+    yield h
+    h.close()
+
+
+def _heartbeats(h, polls):
+    c = h.client()
+    got = []
+    h.now_us = -h.STEP_US
+    for _ in range(polls):
+        h.step()
+        _drain(c, got)
+    for _ in range(20):
+        _drain(c, got)
+    return sum(m.get_type() == "HEARTBEAT" for m in got)
+
+
+@pytest.mark.parametrize("wall_per_poll_s, expected", [(0.125, (124, 126)), (0.002, (10, 10))])
+def test_heartbeat_keeps_one_hertz_of_wall_time(wall_per_poll_s, expected):
+    """10 s of sim time in 1000 polls: at 0.08x real time (125 s of wall clock) ~125
+    heartbeats, one per wall second; at 5x real time the 1 Hz of sim time (10) rules."""
+    wall = [1.8e9]
+
+    def clock():
+        wall[0] += wall_per_poll_s  # one read per poll
+        return wall[0]
+    h = Harness(clock=clock)
+    try:
+        n = _heartbeats(h, 1000)
+    finally:
+        h.close()
+    assert expected[0] <= n <= expected[1]
+
+
+def test_rates_in_simulated_time(still):
+    harness = still
     c = harness.client()
     got = []
     harness.now_us = -harness.STEP_US  # polls at t = 0, 10 ms, ..., 9.99 s

@@ -3,9 +3,11 @@ detection and auto-disarm, home, and the one answer (VehicleCommandAck) to every
 
 Pure: `Commander.step(now_us, CommanderInputs) -> CommanderOutputs`; the module wrapper only
 gathers topics. Time is simulated time throughout: in lockstep SITL the MAVLink edge stamps
-GcsHeartbeat / OffboardSetpoint / ManualControl with simulated time, so COM_DL_LOSS_T and the
-other timeouts need no SIM_SPEED scaling (PX4 PR #12010 scales because its inputs are
-wall-clock; ours are not).
+GcsHeartbeat / OffboardSetpoint / ManualControl with simulated time. A ground station sends
+its heartbeat once a second of *wall* time: when the simulation lags the wall clock those
+arrive more often per simulated second (no false loss); when it runs faster (SIM_SPEED > 1)
+they arrive SIM_SPEED simulated seconds apart, so the data-link timeout is COM_DL_LOSS_T x
+SIM_SPEED of simulated time, as PX4 scales its SITL timeouts by the speed factor.
 """
 from __future__ import annotations
 
@@ -48,6 +50,7 @@ class CommanderParams:
     preflight: PreflightParams = PreflightParams()
     land: LandDetectorParams = LandDetectorParams()
     com_dl_loss_t: float = 10.0
+    sim_speed: float = 1.0  # asked simulated seconds per wall second (0: as fast as possible)
     com_of_loss_t: float = 1.0
     com_rc_loss_t: float = 0.5
     com_disarm_land: float = 2.0
@@ -76,7 +79,7 @@ class CommanderParams:
                                     rot_max_rad_s=math.radians(float(g("LNDMC_ROT_MAX"))),
                                     trig_time_s=float(g("LNDMC_TRIG_TIME")),
                                     low_thrust_ratio=float(g("LNDMC_LOW_T_THR"))),
-            com_dl_loss_t=float(g("COM_DL_LOSS_T")), com_of_loss_t=float(g("COM_OF_LOSS_T")),
+            com_dl_loss_t=float(g("COM_DL_LOSS_T")), sim_speed=float(g("SIM_SPEED")), com_of_loss_t=float(g("COM_OF_LOSS_T")),
             com_rc_loss_t=float(g("COM_RC_LOSS_T")), com_disarm_land=float(g("COM_DISARM_LAND")),
             com_disarm_prflt=float(g("COM_DISARM_PRFLT")), com_lkdown_tko=float(g("COM_LKDOWN_TKO")),
             bat_low_thr=float(g("BAT_LOW_THR")), bat_crit_thr=float(g("BAT_CRIT_THR")),
@@ -190,7 +193,7 @@ class Commander:
         mc_ok = self._mc_last_us is not None and now_us - self._mc_last_us <= self.p.com_rc_loss_t * 1e6
         of_ok = (self._of_last_us is not None and now_us - self._of_last_us <= OFFBOARD_PROOF_GAP_US
                  and self._of_last_us - self._of_stream_start_us >= OFFBOARD_PROOF_SPAN_US)
-        gcs_ok = self._gcs_last_us is not None and now_us - self._gcs_last_us <= self.p.com_dl_loss_t * 1e6
+        gcs_ok = self._gcs_last_us is not None and now_us - self._gcs_last_us <= self._dl_timeout_us()
         return VehicleReadiness(
             estimator_converged=converged, attitude_valid=att, position_valid=pos, gps_fix=fix,
             home_valid=self.home is not None and self.home.valid,
@@ -198,6 +201,10 @@ class Commander:
             motor_failure_mask=inp.failure_detector.motor_failure_mask if inp.failure_detector else 0,
             mission_valid=bool(nav and nav.mission_valid), gcs_connected=gcs_ok, inside_geofence=inside,
             offboard_available=of_ok, manual_control_available=mc_ok)
+
+    def _dl_timeout_us(self) -> float:
+        """COM_DL_LOSS_T in simulated time: wall-clock heartbeats come SIM_SPEED x further apart."""
+        return self.p.com_dl_loss_t * max(1.0, self.p.sim_speed) * 1e6
 
     def _ingest(self, inp: CommanderInputs) -> None:
         if inp.gcs_heartbeat is not None:
@@ -303,7 +310,7 @@ class Commander:
         self._estimator_was_ok |= est_ok
         fd = inp.failure_detector
         in_air = self.armed and not landed
-        gcs_lost = self._gcs_last_us is not None and now_us - self._gcs_last_us > p.com_dl_loss_t * 1e6
+        gcs_lost = self._gcs_last_us is not None and now_us - self._gcs_last_us > self._dl_timeout_us()
         of_lost = (self.user_mode == NavState.OFFBOARD and
                    (self._of_last_us is None or now_us - self._of_last_us > p.com_of_loss_t * 1e6))
         mc_lost = self.user_mode == NavState.POSCTL and not r.manual_control_available

@@ -36,6 +36,7 @@ class Timeline:
         self.nav = NavigatorStatus(0, mission_valid=mission_valid)
         self.mission_total = 5
         self.gcs = False
+        self.hb_period_us = 1_000_000  # GCS heartbeat spacing in simulated time
         self._last_hb = None
         self.offboard_rate_hz = 0.0
         self._of_next_us = 0
@@ -81,7 +82,7 @@ class Timeline:
     def step(self):
         self.now_us += TICK_US
         t = self.now_us
-        if self.gcs and (self._last_hb is None or t - self._last_hb >= 1_000_000):
+        if self.gcs and (self._last_hb is None or t - self._last_hb >= self.hb_period_us):
             self._last_hb = t
         of = []
         if self.offboard_rate_hz > 0 and t >= self._of_next_us:

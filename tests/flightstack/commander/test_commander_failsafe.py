@@ -193,3 +193,23 @@ def test_mode_change_during_the_hold_delay_takes_over():
     assert tl.set_mode(4, 4) == mav.RESULT_ACCEPTED
     tl.run(10.0)
     assert tl.nav_state == NavState.AUTO_MISSION and tl.action == A.NONE
+
+
+@pytest.mark.parametrize("speed, lost", [(1.0, True), (20.0, False), (0.0, True)])
+def test_datalink_timeout_scales_with_sim_speed(speed, lost):
+    """At SIM_SPEED 20 a 1 Hz wall-clock GCS heartbeat lands every 20 s of simulated time:
+    with COM_DL_LOSS_T 10 s that is a live link, not a loss (PX4 scales by the speed factor);
+    at speed 1 (or as fast as possible, no wall-clock GCS) the same gap is a loss."""
+    tl = Timeline({"NAV_DLL_ACT": 2, "COM_DL_LOSS_T": 10.0, "SIM_SPEED": speed})
+    tl.gcs = True
+    tl.takeoff_and_hover()
+    tl.hb_period_us = 15_000_000
+    tl.run(40.0)
+    assert tl.out.status.failsafe == lost and (tl.action == A.HOLD or tl.action == A.RTL) == lost
+    if lost:
+        return
+    tl.gcs = False  # a real loss is still caught: after COM_DL_LOSS_T x SIM_SPEED
+    last = tl.c._gcs_last_us
+    while not tl.out.status.failsafe:
+        tl.step()
+    assert (tl.now_us - last) * 1e-6 == pytest.approx(10.0 * speed, abs=0.05)
