@@ -15,20 +15,23 @@ counted in `stats()`).
 from __future__ import annotations
 
 import math
+import os
 import time
 
 import numpy as np
 
 from flightstack import mav_enums as mav
 from flightstack.lib.rotation import quat_to_euler
-from flightstack.topics import (GcsHeartbeat, HomePosition, ManualControl, Mission, MissionResult,
-                                OffboardSetpoint, StatusText, VehicleCommand, VehicleCommandAck, VehicleState)
+from flightstack.topics import (ArmingState, GcsHeartbeat, HomePosition, ManualControl, Mission, MissionResult,
+                                OffboardSetpoint, StatusText, VehicleCommand, VehicleCommandAck, VehicleState,
+                                VehicleStatus)
 from mavlink.dialect import MAV, MSG_ID_PROTOCOL_VERSION, WIRE, ParamValueRaw, TimesyncExt, param_set_raw_value, text_of
 from mavlink.link import LinkConfig, UdpLink, default_link_config
 from mavlink.protocols.command import CommandBook, command_int_params
 from mavlink.protocols.mission import TYPES, MissionProtocol, Publish, Reply, Text
 from mavlink.protocols.params import ParamProtocol, Refusal, encode
-from mavlink.protocols.signing import SigningState, load_key, timestamp_from_unix
+from mavlink.protocols.signing import (SigningState, key_record, load_key, load_key_file,
+                                       timestamp_from_unix)
 from mavlink.streams import TOPICS_READ, TelemetryContext, make_table
 
 COMPID = 1
@@ -39,6 +42,13 @@ CMD_DO_SET_MODE, CMD_DO_SET_MISSION_CURRENT = 176, 224
 INBOUND_BUDGET = 2000  # messages per link per poll; the rest wait for the next poll
 STATUSTEXT_LEN = 50
 TLOG_SENT = 3
+
+
+def _is_hex_key(text: str) -> bool:
+    try:
+        return len(bytes.fromhex(text)) == 32 and not os.path.exists(text)
+    except ValueError:
+        return False
 
 
 class _Link:
@@ -71,11 +81,15 @@ class MavlinkEndpoint:
         configs = [c if isinstance(c, LinkConfig) else default_link_config(c, instance) for c in links]
         self.links = {c.name: _Link(c, self.sysid, self._missions, self._current_seq) for c in configs}
         self.setup_signing_link = setup_signing_link
-        self._key_path = signing_key if isinstance(signing_key, str) else None
+        # A key file (PX4's 40-byte record, hex, or a passphrase) is also where SETUP_SIGNING
+        # stores a new key; a file that does not exist yet means "no key provisioned".
+        self._key_path = signing_key if isinstance(signing_key, str) and not _is_hex_key(signing_key) else None
         self.signing = SigningState()
         if signing_key is not None:
-            self.signing.set_key(load_key(signing_key), timestamp_from_unix(clock()))
-            self._apply_signing()
+            key, ts = load_key_file(signing_key) if self._key_path else (load_key(signing_key), 0)
+            if key is not None:
+                self.signing.set_key(key, max(ts, timestamp_from_unix(clock())))
+                self._apply_signing()
         self.params_proto = ParamProtocol(params)
         self.commands = CommandBook()
         self._tlog = self._open_tlog(tlog)
@@ -124,6 +138,8 @@ class MavlinkEndpoint:
         self._started = True
 
     def close(self) -> None:
+        if self.signing.enabled:
+            self._store_key()  # the newest timestamp survives a restart, as PX4 stores it on stop
         for ln in self.links.values():
             ln.udp.close()
         self._started = False
@@ -431,19 +447,38 @@ class MavlinkEndpoint:
             self._send(ln, TimesyncExt(now_us * 1000, m.ts1, m.get_srcSystem(), m.get_srcComponent()), addr)
 
     def _on_setup_signing(self, ln, m, addr, now_us):
-        if ln.name != self.setup_signing_link or m.target_system != self.sysid:
+        """PX4 (as the MAVLink spec): on any link (or only the one named), refused while
+        armed; with a key active only a correctly signed one gets here at all."""
+        if (self.setup_signing_link is not None and ln.name != self.setup_signing_link) \
+                or m.target_system != self.sysid:
             self.counters["rx_not_for_us"] += 1
+            return
+        st = self.ctx.latest(VehicleStatus)
+        if st is not None and st.arming_state == ArmingState.ARMED:
+            self._status("SETUP_SIGNING refused: vehicle is armed", 4)
             return
         key = bytes(m.secret_key)
         self.signing.set_key(key, int(m.initial_timestamp))
         self._apply_signing()
-        if self._key_path and self.signing.enabled:
-            try:
-                with open(self._key_path, "wb") as f:
-                    f.write(key + int(m.initial_timestamp).to_bytes(8, "little"))
-            except OSError:
-                pass
+        if not self._store_key():
+            self._status("MAVLink signing key could not be stored", 3)
         self._status("MAVLink signing " + ("enabled" if self.signing.enabled else "disabled"), 5)
+
+    def _store_key(self) -> bool:
+        """Key and timestamp to the key file, atomically (temp file, fsync, rename)."""
+        if not self._key_path:
+            return True
+        tmp = self._key_path + ".tmp"
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+            with os.fdopen(fd, "wb") as f:
+                f.write(key_record(self.signing.key, self.signing.timestamp))
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, self._key_path)
+            return True
+        except OSError:
+            return False
 
     def _apply_signing(self) -> None:
         for ln in self.links.values():

@@ -59,15 +59,19 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
         ulog = UlogLogger(os.path.join(log_dir, "flight.ulg"), sim.params,
                           info={"sys_name": "M4", "seed": str(seed)})
         ulog.attach(sim.bus)
-    key = None
     if signing_key:
+        from mavlink.protocols.signing import load_key_file
         try:
-            key = bytes.fromhex(open(signing_key).read().strip())
+            provisioned = load_key_file(signing_key)[0] is not None
         except (OSError, ValueError) as e:
             print(f"m4 sitl: cannot read signing key {signing_key}: {e}", file=sys.stderr)
             return 2
-    endpoint = MavlinkEndpoint(sim.bus, sim.params, tlog=tlog_path, signing_key=key, instance=instance,
-                               setup_signing_link="api")
+        if not provisioned:
+            print(f"m4 sitl: no signing key in {signing_key} yet: signing is off until a ground station "
+                  f"sends SETUP_SIGNING (the key is then kept there)", file=sys.stderr)
+    # SETUP_SIGNING on any link, as PX4 (there is no USB link in SITL to reserve it for).
+    endpoint = MavlinkEndpoint(sim.bus, sim.params, tlog=tlog_path, signing_key=signing_key or None,
+                               instance=instance)
     endpoint.start()
     sim.runner.edge = endpoint.poll
     gcs, api = endpoint.links["gcs"].config, endpoint.links["api"].config

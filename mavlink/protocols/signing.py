@@ -27,6 +27,24 @@ def timestamp_from_unix(t_s: float) -> int:
     return max(0, int((t_s - EPOCH_2015_S) * 100_000))
 
 
+def key_record(key: bytes | None, timestamp: int) -> bytes:
+    """PX4's 40-byte key file: key, then the timestamp (uint64 little-endian); all zero = off."""
+    return (key or bytes(32)) + int(timestamp if key else 0).to_bytes(8, "little")
+
+
+def load_key_file(path: str) -> tuple[bytes | None, int]:
+    """(key, timestamp) from a key file; (None, 0) if it does not exist yet or holds the
+    all-zero 'signing off' record. Any other content as load_key (ValueError if unusable)."""
+    if not os.path.exists(path):
+        return None, 0
+    with open(path, "rb") as f:
+        raw = f.read()
+    if len(raw) == 40:
+        key, ts = raw[:32], int.from_bytes(raw[32:], "little")
+        return (None, 0) if not any(key) and ts == 0 else (key, ts)
+    return load_key(path), 0
+
+
 def load_key(source) -> bytes:
     """A 32-byte key from bytes, a hex string, or a file (32 raw bytes, PX4's 40-byte
     .secret = key + timestamp, 64 hex characters, or a passphrase hashed with SHA-256 as

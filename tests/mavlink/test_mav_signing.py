@@ -4,6 +4,7 @@ own frames are signed. SETUP_SIGNING works only on the designated link."""
 import socket
 import time
 
+from flightstack.topics import ArmingState
 from mavlink.dialect import MAV, WIRE
 from mavlink.protocols.signing import timestamp_from_unix
 
@@ -90,3 +91,47 @@ def test_setup_signing_on_designated_link_only():
         tx.close()
     finally:
         h.close()
+
+
+def _send_setup(h, key, enc, link="gcs"):
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    cfg = h.gcs_cfg if link == "gcs" else h.api_cfg
+    before = h.ep.links[link].udp.counters["rx_datagrams"]
+    tx.sendto(MAV.MAVLink_setup_signing_message(1, 1, list(key), timestamp_from_unix(time.time())).pack(enc),
+              ("127.0.0.1", cfg.bind_port))
+    h.run_until(lambda: h.ep.links[link].udp.counters["rx_datagrams"] > before, 3)
+    h.step(2)
+    tx.close()
+
+
+def test_setup_signing_any_link_stored_refused_armed_or_unsigned(tmp_path):
+    """As PX4: SETUP_SIGNING on any link while disarmed, kept in the key file (key +
+    timestamp, 40 bytes); once a key is active an unsigned one changes nothing; armed, even
+    a signed one is refused. A new endpoint on the same file has the key, and its clock
+    starts no earlier than the stored timestamp."""
+    path = tmp_path / "key"
+    h = Harness(signing_key=str(path))  # no file yet: no key
+    try:
+        assert not h.ep.signing.enabled
+        _send_setup(h, KEY, WIRE(None, 255, 190), "gcs")
+        assert h.ep.signing.enabled and path.read_bytes()[:32] == KEY and len(path.read_bytes()) == 40
+        other = bytes(32 * [5])
+        _send_setup(h, other, WIRE(None, 255, 190), "api")  # unsigned: dropped by the gate
+        assert h.ep.signing.key == KEY and path.read_bytes()[:32] == KEY
+        h.stack._set(arming_state=ArmingState.ARMED)
+        h.step(1)
+        _send_setup(h, other, _signed_encoder(KEY), "api")  # signed, but armed
+        assert h.ep.signing.key == KEY
+        h.stack._set(arming_state=ArmingState.DISARMED)
+        h.step(1)
+        _send_setup(h, other, _signed_encoder(KEY, ts=timestamp_from_unix(time.time()) + 10), "api")
+        assert h.ep.signing.key == other and path.read_bytes()[:32] == other
+        stamp = h.ep.signing.timestamp
+    finally:
+        h.close()
+    assert int.from_bytes(path.read_bytes()[32:], "little") >= stamp  # stored on stop
+    again = Harness(signing_key=str(path))
+    try:
+        assert again.ep.signing.key == other and again.ep.signing.timestamp >= stamp
+    finally:
+        again.close()
