@@ -39,8 +39,9 @@ def stop(proc):
 
 
 def signed_client(port, sysid):
-    """Plain pymavlink: mavutil connection + setup_signing."""
-    c = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=sysid, source_component=190,
+    """Plain pymavlink: mavutil connection + setup_signing (the vehicle answers where its
+    signed frames come from)."""
+    c = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=sysid, source_component=190,
                                    dialect="common")
     c.setup_signing(KEY, sign_outgoing=True, link_id=2)
     return c
@@ -53,6 +54,21 @@ def param_echo(conn, name, timeout_s=5.0):
         if m is not None and m.param_id == name:
             return m.param_value
     return None
+
+
+def drain(conn):
+    while conn.recv_match(blocking=False) is not None:
+        pass
+
+
+def echoed(conn, name, want, timeout_s=10.0):
+    """A PARAM_VALUE of `name` equal to `want` arrives (older echoes may come first)."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        v = param_echo(conn, name, 1.0)
+        if v is not None and abs(v - want) < 1e-6:
+            return True
+    return False
 
 
 def param_read(conn, name):
@@ -76,6 +92,7 @@ def wait_heartbeat(conn, timeout_s):
 def test_mavproxy_and_pymavlink_signing_against_m4_sitl(tmp_path):
     offset = free_port_offset(1000, salt=os.getpid() + 29)
     gcs_port, api_port = 14550 + offset, 14540 + offset
+    api_vehicle = 14580 + offset  # the signed client writes to the vehicle's API port first
     keyfile = tmp_path / "signing.key"
     sitl = start_sitl(tmp_path, keyfile, offset, 1)
     mp = subprocess.Popen([os.path.join(BIN, "mavproxy.py"), f"--master=udpin:127.0.0.1:{gcs_port}",
@@ -106,11 +123,17 @@ def test_mavproxy_and_pymavlink_signing_against_m4_sitl(tmp_path):
         plain = GcsClient(f"udpin:127.0.0.1:{api_port}", sysid=240, timeout_s=1.0, retries=2)
         plain.connect(60)  # the vehicle's signed frames still reach a listener without the key
         with pytest.raises(GcsTimeout):
-            plain.param_set("MPC_XY_CRUISE", 3.0)  # unsigned: dropped, no echo
+            plain.param_get("MPC_XY_CRUISE")  # unsigned: dropped, no answer
+        signed = signed_client(api_vehicle, 245)
+        wait_heartbeat(signed, 30)
+        before = param_read(signed, "MPC_XY_CRUISE")
+        plain.conn.mav.param_set_send(1, 1, b"MPC_XY_CRUISE", 3.0, 9)  # unsigned PARAM_SET
+        plain.conn.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)  # unsigned arm
+        assert plain.recv(lambda m: m.get_type() in ("COMMAND_ACK", "PARAM_VALUE"), 3.0) is None
+        drain(signed)
+        assert param_read(signed, "MPC_XY_CRUISE") == before != pytest.approx(3.0)
         mark = len(out)
         send("param set MPC_XY_CRUISE 7")  # MAVProxy, signing with its key: accepted
-        signed = signed_client(api_port, 245)
-        wait_heartbeat(signed, 30)
         end = time.monotonic() + 60
         while param_read(signed, "MPC_XY_CRUISE") != pytest.approx(7.0) and time.monotonic() < end:
             time.sleep(0.2)
@@ -119,14 +142,16 @@ def test_mavproxy_and_pymavlink_signing_against_m4_sitl(tmp_path):
         # a captured signed packet, replayed after newer traffic on its stream: refused
         captured = signed.mav.param_set_encode(1, 1, b"MPC_XY_CRUISE", 4.0, 9).pack(signed.mav)
         signed.write(captured)
-        assert param_echo(signed, "MPC_XY_CRUISE") == pytest.approx(4.0)
+        assert echoed(signed, "MPC_XY_CRUISE", 4.0)
         signed.mav.param_set_send(1, 1, b"MPC_XY_CRUISE", 6.0, 9)
-        assert param_echo(signed, "MPC_XY_CRUISE") == pytest.approx(6.0)
-        signed.write(captured)
+        assert echoed(signed, "MPC_XY_CRUISE", 6.0)
+        drain(signed)
+        signed.write(captured)  # were it taken, its 4.0 echo would come before the read's answer
         assert param_read(signed, "MPC_XY_CRUISE") == pytest.approx(6.0)
 
         # an unsigned SETUP_SIGNING cannot take the vehicle over
         plain.conn.mav.setup_signing_send(1, 1, list(bytes(32 * [9])), 1)
+        drain(signed)
         assert param_read(signed, "MPC_XY_CRUISE") == pytest.approx(6.0)  # the link still answers us
         assert keyfile.read_bytes()[:32] == KEY
     finally:
@@ -140,11 +165,12 @@ def test_mavproxy_and_pymavlink_signing_against_m4_sitl(tmp_path):
     sitl = start_sitl(tmp_path, keyfile, offset, 2)
     signed = None
     try:
-        signed = signed_client(api_port, 246)
+        signed = signed_client(api_vehicle, 246)
         wait_heartbeat(signed, 180)
         before = param_read(signed, "MPC_XY_CRUISE")  # signed read after the restart: answered
         raw = mavutil.mavlink.MAVLink(None, srcSystem=240, srcComponent=190)
         unsigned = raw.param_set_encode(1, 1, b"MPC_XY_CRUISE", 2.5, 9).pack(raw)
+        drain(signed)
         signed.write(unsigned)  # same socket, no signature
         assert param_read(signed, "MPC_XY_CRUISE") == before != pytest.approx(2.5)
         mark = len(out)
