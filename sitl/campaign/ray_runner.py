@@ -46,8 +46,13 @@ def run_ray(address: str, runner: str, specs: Iterable[RunSpec], on_result: Call
             on_resubmit: Callable[[RunSpec, str], None] | None = None) -> None:
     try:
         import ray
-        from ray.exceptions import (GetTimeoutError, NodeDiedError, ObjectLostError, RayError,
-                                    WorkerCrashedError)
+        from ray.exceptions import (
+            GetTimeoutError,
+            NodeDiedError,
+            ObjectLostError,
+            RayError,
+            WorkerCrashedError,
+        )
     except ImportError:
         raise CampaignError("--ray needs the 'ray' package (pip install 'm4-flightstack[ray]')") from None
     todo = list(specs)[::-1]

@@ -7,7 +7,6 @@ real-time-factor warnings, vehicle heartbeats received per wall second, sim time
 """
 import json
 import os
-import re
 import subprocess
 import sys
 import tempfile

@@ -5,9 +5,6 @@ import os
 import re
 import subprocess
 import sys
-import time
-
-import pytest
 
 from mavlink.gcs import GcsClient
 from sitl.realtime import RealTimeMonitor
