@@ -58,11 +58,12 @@ def test_crashing_workers_mark_their_row_and_the_campaign_carries_on(tmp_path):
 
 
 def test_timeout_kills_the_case_not_the_campaign(tmp_path):
-    f = write(tmp_path, "sleepy", {"fault.rotor": "[3, 4]"}, timeout_s=1.0)
+    # 10 s: room for a loaded machine to start a worker and run the quick case; the other sleeps 30 s
+    f = write(tmp_path, "sleepy", {"fault.rotor": "[3, 4]"}, timeout_s=10.0)
     s = run_campaign(str(f), out_dir=tmp_path / "out", workers=2, progress=False)
     r = {x["set:fault.rotor"]: x for x in rows(tmp_path / "out")}
     assert r["3"]["status"] == "passed"
-    assert r["4"]["status"] == "error" and "timed out after 1 s" in r["4"]["error"]
+    assert r["4"]["status"] == "error" and "timed out after 10 s" in r["4"]["error"]
     assert s["errors"] == 1
 
 
