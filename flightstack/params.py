@@ -4,6 +4,10 @@ Each module declares its parameters in a `params.py` beside it as a list of `Par
 (PX4's module.yaml). `ParamStore.default()` collects every module's declarations. Modules
 read values once in `update_params()` and re-read them only when `store.generation`
 changes. Out-of-range or wrongly typed sets raise `ParamError` and change nothing.
+
+Persistence keeps two copies, `params.json` and the previous good one `params.json.bak`:
+a damaged file (truncated, garbage, a refused value) is reported in `load_errors`, moved
+aside as `*.corrupt` and the other copy is used; nothing is reset without saying so.
 """
 from __future__ import annotations
 
@@ -62,6 +66,22 @@ class Param:
         return value
 
 
+BACKUP_SUFFIX = ".bak"
+
+
+def _fsync_dir(d: str) -> None:
+    try:
+        fd = os.open(d, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
 def _fmt(v: float) -> str:
     return str(int(v)) if float(v).is_integer() else f"{v:g}"
 
@@ -75,6 +95,7 @@ PARAM_MODULES = (
     "flightstack.modules.commander.params",
     "flightstack.modules.navigator.params",
     "flightstack.modules.envelope.params",
+    "flightstack.logger.params",
 )
 
 
@@ -98,12 +119,13 @@ class ParamStore:
         self.generation = 0
         self.path = path
         self.observers: list[Callable[[str, float | int], None]] = []
+        self.load_errors: list[str] = []  # one sentence per damaged copy found at start
 
     @classmethod
     def default(cls, path: str | None = None) -> "ParamStore":
         store = cls(collect_declarations(), path)
-        if path and os.path.exists(path):
-            store.load(path)
+        if path:
+            store.load_persisted(path)
         return store
 
     # ---- reading ------------------------------------------------------------------------
@@ -164,7 +186,8 @@ class ParamStore:
             self.save(self.path)
 
     def save(self, path: str) -> None:
-        """Atomic: write a temporary file beside the target, then rename over it."""
+        """Atomic: write a temporary file beside the target, keep the current file as the
+        previous copy (a hard link, so a file is always in place), then rename over it."""
         d = os.path.dirname(os.path.abspath(path))
         os.makedirs(d, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=d, prefix=".params-", suffix=".json")
@@ -173,18 +196,56 @@ class ParamStore:
                 json.dump(self.non_default(), f, indent=1, sort_keys=True)
                 f.flush()
                 os.fsync(f.fileno())
+            if os.path.exists(path):
+                bak_tmp = tmp + ".bak"
+                os.link(path, bak_tmp)
+                os.replace(bak_tmp, path + BACKUP_SUFFIX)
             os.replace(tmp, path)
+            _fsync_dir(d)
         except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+            for t in (tmp, tmp + ".bak"):
+                if os.path.exists(t):
+                    os.unlink(t)
             raise
+
+    def load_persisted(self, path: str) -> bool:
+        """Start-up load: the file, else its previous copy. A damaged copy is reported in
+        `load_errors` (one sentence) and moved aside as `*.corrupt`; returns True when a
+        copy was loaded. With both copies damaged the defaults stay, said in load_errors."""
+        bak = path + BACKUP_SUFFIX
+        damaged = []
+        for candidate in (path, bak):
+            if not os.path.exists(candidate):
+                continue
+            try:
+                self.load(candidate)
+            except ParamError as e:
+                damaged.append(candidate)
+                self.load_errors.append(f"{e}; moved aside as {os.path.basename(candidate)}.corrupt.")
+                try:
+                    os.replace(candidate, candidate + ".corrupt")
+                except OSError:
+                    pass
+                continue
+            if damaged:
+                self.load_errors[-1] = self.load_errors[-1][:-1] + f", using the previous copy {candidate}."
+                if candidate == bak:  # restore the main copy from the good one
+                    saved_path, self.path = self.path, None
+                    try:
+                        self.save(path)
+                    finally:
+                        self.path = saved_path
+            return True
+        if damaged:
+            self.load_errors.append("No good parameter copy left: every parameter is at its default.")
+        return False
 
     def load(self, path: str) -> None:
         """Load saved values; a broken file or a refused value raises and changes nothing."""
         try:
             with open(path) as f:
                 data = json.load(f)
-        except (OSError, json.JSONDecodeError) as e:
+        except (OSError, ValueError) as e:  # JSON and UTF-8 decode errors are ValueErrors
             raise ParamError(f"cannot read parameter file {path}: {e}") from None
         if not isinstance(data, dict):
             raise ParamError(f"parameter file {path} is not a JSON object")

@@ -168,3 +168,20 @@ def text_of(b) -> str:
     if isinstance(b, bytes):
         b = b.split(b"\x00", 1)[0].decode("ascii", errors="replace")
     return str(b).split("\x00", 1)[0]
+
+
+class LogDataRaw(mav.MAVLink_log_data_message):
+    """LOG_DATA from bytes: packs the 90-byte block in one go (pymavlink's generated pack
+    spreads it over 90 arguments, ~5x slower, which matters at 10k messages a second)."""
+
+    _HEAD = struct.Struct("<IHB")
+
+    def __init__(self, id, ofs, data: bytes):
+        mav.MAVLink_message.__init__(self, mav.MAVLink_log_data_message.id, mav.MAVLink_log_data_message.msgname)
+        self._fieldnames = mav.MAVLink_log_data_message.fieldnames
+        self.id, self.ofs, self.count = id, ofs, len(data)
+        self.data = data
+
+    def pack(self, mav_, force_mavlink1=False):
+        payload = self._HEAD.pack(self.ofs, self.id, self.count) + bytes(self.data).ljust(90, b"\0")
+        return self._pack(mav_, self.crc_extra, payload, force_mavlink1=force_mavlink1)

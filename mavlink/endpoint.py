@@ -25,9 +25,11 @@ from flightstack.lib.rotation import quat_to_euler
 from flightstack.topics import (ArmingState, GcsHeartbeat, HomePosition, ManualControl, Mission, MissionResult,
                                 OffboardSetpoint, StatusText, VehicleCommand, VehicleCommandAck, VehicleState,
                                 VehicleStatus)
-from mavlink.dialect import MAV, MSG_ID_PROTOCOL_VERSION, WIRE, ParamValueRaw, TimesyncExt, param_set_raw_value, text_of
+from mavlink.dialect import (MAV, MSG_ID_PROTOCOL_VERSION, WIRE, LogDataRaw, ParamValueRaw, TimesyncExt,
+                             param_set_raw_value, text_of)
 from mavlink.link import LinkConfig, UdpLink, default_link_config
 from mavlink.protocols.command import CommandBook, command_int_params
+from mavlink.protocols.log import LogDataOut, LogDirectory, LogProtocol
 from mavlink.protocols.mission import TYPES, MissionProtocol, Publish, Reply, Text
 from mavlink.protocols.params import ParamProtocol, Refusal, encode
 from mavlink.protocols.signing import (SigningState, key_record, load_key, load_key_file,
@@ -42,6 +44,9 @@ CMD_DO_SET_MODE, CMD_DO_SET_MISSION_CURRENT = 176, 224
 INBOUND_BUDGET = 2000  # messages per link per poll; the rest wait for the next poll
 STATUSTEXT_LEN = 50
 TLOG_SENT = 3
+# LOG_ENTRY / LOG_DATA per link per loop pass (PX4 bounds each pass of its log handler the
+# same way): at 100 passes a second ~2 MB/s, and the streams of the pass go out first.
+LOG_MESSAGES_PER_PASS = 240
 
 
 def _is_hex_key(text: str) -> bool:
@@ -55,7 +60,7 @@ class _Link:
     """One link's protocol state: socket, encoder (sequence numbers, signing), streams,
     mission transfer."""
 
-    def __init__(self, config: LinkConfig, sysid: int, missions: dict, current_seq):
+    def __init__(self, config: LinkConfig, sysid: int, missions: dict, current_seq, log_source=None):
         self.config = config
         self.name = config.name
         self.udp = UdpLink(config)
@@ -63,6 +68,8 @@ class _Link:
         self.encoder.signing.link_id = config.link_id
         self.table = make_table(config.mode)
         self.missions = MissionProtocol(sysid, COMPID, missions, current_seq=current_seq)
+        self.logs = LogProtocol(log_source)
+        self.log_peer = None  # (addr, sysid, compid) of the last log request
 
 
 class MavlinkEndpoint:
@@ -71,7 +78,8 @@ class MavlinkEndpoint:
     reads = (VehicleCommandAck, StatusText, Mission, MissionResult) + TOPICS_READ
     writes = (GcsHeartbeat, VehicleCommand, ManualControl, OffboardSetpoint, Mission, StatusText)
     def __init__(self, bus, params, links=("gcs", "api"), tlog=None, signing_key=None, *,
-                 instance: int = 0, setup_signing_link: str | None = None, clock=time.time):
+                 instance: int = 0, setup_signing_link: str | None = None, clock=time.time,
+                 log_storage=None):
         self.bus, self.params = bus, params
         self._clock = clock
         self.sysid = self._sysid()
@@ -79,7 +87,10 @@ class MavlinkEndpoint:
         self.ctx = TelemetryContext(bus, params, self.sysid, COMPID)
         self.ctx.missions = self._missions
         configs = [c if isinstance(c, LinkConfig) else default_link_config(c, instance) for c in links]
-        self.links = {c.name: _Link(c, self.sysid, self._missions, self._current_seq) for c in configs}
+        # The vehicle's flight logs: a storage folder, or anything with LogDirectory's methods.
+        self.log_source = log_storage if hasattr(log_storage, "scan") else LogDirectory(log_storage)
+        self.links = {c.name: _Link(c, self.sysid, self._missions, self._current_seq, self.log_source)
+                      for c in configs}
         self.setup_signing_link = setup_signing_link
         # A key file (PX4's 40-byte record, hex, or a passphrase) is also where SETUP_SIGNING
         # stores a new key; a file that does not exist yet means "no key provisioned".
@@ -123,6 +134,8 @@ class MavlinkEndpoint:
                      "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_CLEAR_ALL",
                      "MISSION_WRITE_PARTIAL_LIST"):
             self._handlers[name] = self._on_mission
+        for name in ("LOG_REQUEST_LIST", "LOG_REQUEST_DATA", "LOG_REQUEST_END", "LOG_ERASE"):
+            self._handlers[name] = self._on_log
 
     # ---- lifecycle ----------------------------------------------------------------------
     def start(self) -> None:
@@ -142,6 +155,8 @@ class MavlinkEndpoint:
             self._store_key()  # the newest timestamp survives a restart, as PX4 stores it on stop
         for ln in self.links.values():
             ln.udp.close()
+        if hasattr(self.log_source, "close"):
+            self.log_source.close()
         self._started = False
         if self._on_param_changed in self.params.observers:
             self.params.observers.remove(self._on_param_changed)
@@ -164,6 +179,8 @@ class MavlinkEndpoint:
                 out[f"{name}.{k}"] = v
             for k, v in ln.missions.counters.items():
                 out[f"{name}.mission.{k}"] = v
+            for k, v in ln.logs.counters.items():
+                out[f"{name}.log.{k}"] = v
         for k, v in self.signing.counters.items():
             out[f"signing.{k}"] = v
         return out
@@ -204,6 +221,8 @@ class MavlinkEndpoint:
             self._mission_outputs(ln, ln.missions.tick(now_us), now_us)
             for msg in ln.table.due(ctx, on_error=self._stream_error):
                 self._send(ln, msg)
+            if ln.logs.state != "idle":  # after the streams: a download never delays them
+                self._send_logs(ln)
 
     def _stream_error(self, name, exc) -> None:
         self.counters["stream_errors"] += 1
@@ -415,6 +434,29 @@ class MavlinkEndpoint:
             elif isinstance(o, Text):
                 self._status(o.text, o.severity)
 
+    def _on_log(self, ln, m, addr, now_us):
+        if m.target_system not in (0, self.sysid):
+            self.counters["rx_not_for_us"] += 1
+            return
+        ln.log_peer = addr
+        t = m.get_type()
+        if t == "LOG_REQUEST_LIST":
+            ln.logs.request_list(m.start, m.end)
+        elif t == "LOG_REQUEST_DATA":
+            ln.logs.request_data(m.id, m.ofs, m.count)
+        elif t == "LOG_REQUEST_END":
+            ln.logs.request_end()
+        else:
+            ln.logs.erase()
+
+    def _send_logs(self, ln) -> None:
+        for o in ln.logs.tick(LOG_MESSAGES_PER_PASS):
+            if isinstance(o, LogDataOut):  # not in the tlog: the file itself is on disk
+                self._send(ln, LogDataRaw(o.id, o.ofs, o.data), ln.log_peer, record=False)
+            else:
+                self._send(ln, MAV.MAVLink_log_entry_message(o.id, o.num_logs, o.last_log_num, o.time_utc, o.size),
+                           ln.log_peer)
+
     def _on_param_list(self, ln, m, addr, now_us):
         if self._targets_us(m):
             self.params_proto.request_list(ln.name, addr)
@@ -550,7 +592,7 @@ class MavlinkEndpoint:
         return ParamValueRaw(pv.name.encode("ascii"), pv.raw, pv.type, pv.count, pv.index)
 
     # ---- outbound -----------------------------------------------------------------------
-    def _send(self, ln: _Link, msg, addr=None) -> None:
+    def _send(self, ln: _Link, msg, addr=None, record: bool = True) -> None:
         enc = ln.encoder
         try:
             buf = msg.pack(enc)
@@ -559,7 +601,8 @@ class MavlinkEndpoint:
             return
         enc.seq = (enc.seq + 1) % 256
         ln.udp.send(buf, addr)
-        self._log(buf, self.now_us, TLOG_SENT)
+        if record:
+            self._log(buf, self.now_us, TLOG_SENT)
 
     def _log(self, frame: bytes, now_us: int, link: int) -> None:
         """tlog time = wall clock at start + simulated time; the two low bits say where the

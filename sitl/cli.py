@@ -42,7 +42,8 @@ def cmd_sitl(a) -> int:
     _check_view(a)
     return serve(speed=a.speed, duration_s=a.duration, articulation=a.articulation or "full",
                  seed=a.seed or 0, params=_parse_params(a.param), log_dir=a.log_dir,
-                 truth_state=a.truth_state, signing_key=a.signing_key, instance=a.instance, view=a.view)
+                 truth_state=a.truth_state, signing_key=a.signing_key, instance=a.instance, view=a.view,
+                 storage_dir=a.storage)
 
 
 def cmd_fly(a) -> int:
@@ -89,7 +90,12 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("sitl", help="run the SITL serving MAVLink like PX4 SITL")
     p.add_argument("--speed", type=float, default=1.0, help="x real time; 0 = as fast as possible")
     p.add_argument("--duration", type=float, default=None, help="stop after S simulated seconds")
-    p.add_argument("--log-dir", default=None)
+    p.add_argument("--log-dir", default=None,
+                   help="record the session (flight.ulg, flight.tlog, inputs.jsonl) here; also the storage "
+                        "folder unless --storage is given")
+    p.add_argument("--storage", default=None, metavar="DIR",
+                   help="the vehicle's storage folder (parameters, missions, flight logs); "
+                        "default ./m4-sitl/INSTANCE")
     p.add_argument("--signing-key", default=None, help="file holding a 32-byte MAVLink 2 signing key (hex)")
     p.add_argument("--instance", type=int, default=0,
                    help="PX4 instance number: every port + N and MAV_SYS_ID default 1 + N")

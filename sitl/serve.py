@@ -1,6 +1,10 @@
 """`m4 sitl`: the SITL serving MAVLink like PX4 SITL, until Ctrl-C / SIGTERM.
 
-Logs (ULog of the topics, tlog of both links) go to --log-dir, flushed on exit.
+Like PX4 SITL, each instance keeps its storage without being asked, in ./m4-sitl/<instance>
+(or --storage DIR, or --log-dir DIR): parameters (params.json + the previous copy),
+missions / fence / rally (two slots each, like PX4's dataman) and one ULog per armed flight
+under log/YYYY-MM-DD/HH_MM_SS.ulg (SDLOG_MODE), served over the MAVLink log protocol.
+--log-dir also records the whole session (flight.ulg, flight.tlog, inputs.jsonl) for replay.
 """
 from __future__ import annotations
 
@@ -26,6 +30,9 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
           params: dict | None = None, log_dir: str | None = None, truth_state: bool = False,
           signing_key: str | None = None, config: str = "fault_tolerant", storage_dir: str | None = None,
           ready_file: str | None = None, instance: int = 0, view: bool = False) -> int:
+    from flightstack.logger.flight_logs import FlightLogs
+    from flightstack.topics import StatusText
+    from mavlink.protocols.log import LogDirectory
     from mavlink.endpoint import MavlinkEndpoint
     from sitl.sim import SimOptions, Simulation
 
@@ -38,14 +45,15 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
 
     if log_dir:
         os.makedirs(log_dir, exist_ok=True)
-    storage_dir = storage_dir or log_dir
+    storage_dir = os.path.abspath(storage_dir or log_dir or default_storage_dir(instance))
+    os.makedirs(storage_dir, exist_ok=True)
     params = dict(params or {})
     if instance:
         params.setdefault("MAV_SYS_ID", 1 + instance)  # as PX4 SITL instances
     sim = Simulation(SimOptions(articulation=articulation, config=config, seed=seed,
                                 truth_state=truth_state, params=params, speed=speed,
                                 storage_dir=storage_dir,
-                                param_file=os.path.join(storage_dir, "params.json") if storage_dir else None,
+                                param_file=os.path.join(storage_dir, "params.json"),
                                 journal_path=os.path.join(log_dir, "inputs.jsonl") if log_dir else None))
     rec = None
     if log_dir:  # the ground truth replay compares against
@@ -59,6 +67,8 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
         ulog = UlogLogger(os.path.join(log_dir, "flight.ulg"), sim.params,
                           info={"sys_name": "M4", "seed": str(seed)})
         ulog.attach(sim.bus)
+    flights = FlightLogs(storage_dir, sim.params, info={"sys_name": "M4", "seed": str(seed)})
+    sim.bus.taps.append(flights.tap)
     if signing_key:
         from mavlink.protocols.signing import load_key_file
         try:
@@ -71,7 +81,8 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
                   f"sends SETUP_SIGNING (the key is then kept there)", file=sys.stderr)
     # SETUP_SIGNING on any link, as PX4 (there is no USB link in SITL to reserve it for).
     endpoint = MavlinkEndpoint(sim.bus, sim.params, tlog=tlog_path, signing_key=signing_key or None,
-                               instance=instance)
+                               instance=instance,
+                               log_storage=LogDirectory(storage_dir, active=lambda: flights.current and flights.current.path))
     endpoint.start()
     view_rec = None
     if view:  # live 3-D view, and flight.rrd beside the logs
@@ -82,6 +93,12 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
     print(f"m4 sitl: serving MAVLink (GCS udp {gcs.bind_port} -> {gcs.remote_port}, "
           f"API {api.bind_port} -> {api.remote_port}), "
           f"articulation {articulation}, speed {speed:g}x", file=sys.stderr, flush=True)
+    print(f"m4 sitl: storage {storage_dir} (parameters, missions, flight logs; SDLOG_MODE "
+          f"{flights.mode})", file=sys.stderr, flush=True)
+    for e in sim.params.load_errors + sim.stack.navigator.store.load_errors:
+        print(f"m4 sitl: {e}", file=sys.stderr, flush=True)
+    for e in sim.params.load_errors:  # the navigator says its own to the ground station
+        sim.bus.publish(StatusText(sim.now_us, f"Parameter storage: {e}", 4))
     if ready_file:
         open(ready_file, "w").write("ready\n")
     end_us = None if duration_s is None else int(duration_s * 1e6)
@@ -94,6 +111,7 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
             _report_rtf(rtf, sim)
     finally:
         endpoint.close()
+        flights.close()
         if ulog is not None:
             ulog.close()
         if view_rec is not None:
@@ -106,3 +124,8 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
     print(f"m4 sitl: stopped after {sim.now_us * 1e-6:.1f} s simulated in {wall:.1f} s "
           f"(real-time factor {sim.now_us * 1e-6 / max(wall, 1e-9):.2f})", file=sys.stderr)
     return 0
+
+
+def default_storage_dir(instance: int = 0) -> str:
+    """PX4 SITL keeps each instance in its own working folder (rootfs/<N>); so do we."""
+    return os.path.join(os.getcwd(), "m4-sitl", str(int(instance)))

@@ -94,7 +94,8 @@ class ScriptedStack:
 class Harness:
     STEP_US = 10_000
 
-    def __init__(self, signing_key=None, setup_signing_link=None, refuse_arm=None, clock=time.time):
+    def __init__(self, signing_key=None, setup_signing_link=None, refuse_arm=None, clock=time.time,
+                 log_storage=None):
         self.bus = Bus()
         self.params = ParamStore.default()
         g_bind, g_remote, a_bind, a_remote = free_udp_ports(4)
@@ -102,7 +103,8 @@ class Harness:
         self.api_cfg = LinkConfig("api", a_bind, a_remote, link_id=1, mode="onboard")
         self.stack = ScriptedStack(self.bus, self.params, refuse_arm=refuse_arm)
         self.ep = MavlinkEndpoint(self.bus, self.params, links=(self.gcs_cfg, self.api_cfg),
-                                  signing_key=signing_key, setup_signing_link=setup_signing_link, clock=clock)
+                                  signing_key=signing_key, setup_signing_link=setup_signing_link, clock=clock,
+                                  log_storage=log_storage)
         self.ep.start()
         self.now_us = 0
         self._thread = None
