@@ -1,0 +1,253 @@
+"""Log download over real UDP from the endpoint: pymavlink (also with 10 % of LOG_DATA
+dropped and re-requested, as QGroundControl does), bad requests, telemetry kept flowing,
+and MAVSDK's LogFiles plugin, unmodified."""
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from mav_harness import Harness
+
+DAY = "2026-03-04"
+
+
+@pytest.fixture
+def logs(tmp_path):
+    rng = np.random.default_rng(7)
+    files = {}
+    for name, size in (("10_00_00.ulg", 70_001), ("11_30_15.ulg", 123_457)):
+        p = tmp_path / "log" / DAY / name
+        p.parent.mkdir(parents=True, exist_ok=True)
+        data = rng.bytes(size)
+        p.write_bytes(data)
+        files[name] = data
+    return tmp_path, files
+
+
+@pytest.fixture
+def vehicle(logs):
+    h = Harness(log_storage=str(logs[0]))
+    h.run_background(speed=1.0)
+    yield h, logs[1]
+    h.close()
+
+
+def _entries(conn, timeout=10.0):
+    conn.mav.log_request_list_send(1, 1, 0, 0xFFFF)
+    got, end = {}, time.monotonic() + timeout
+    while time.monotonic() < end:
+        m = conn.recv_match(type="LOG_ENTRY", blocking=True, timeout=0.5)
+        if m is not None:
+            got[m.id] = m
+            if len(got) == m.num_logs or m.num_logs == 0:
+                break
+    return [got[k] for k in sorted(got)]
+
+
+def _download(conn, entry, drop=0.0, rng=None, timeout=60.0):
+    """What a ground station does: ask for the whole file, keep what arrives, and once the
+    asked range is over (its last block seen, or a quiet spell) re-ask for the first missing
+    run. `drop` throws away LOG_DATA on arrival, as a lossy radio would."""
+    size, blocks = entry.size, {}
+    asked_end = size
+    conn.mav.log_request_data_send(1, 1, entry.id, 0, size)
+    dropped, requests, end = 0, 1, time.monotonic() + timeout
+    while time.monotonic() < end:
+        m = conn.recv_match(type="LOG_DATA", blocking=True, timeout=0.3)
+        if m is not None:
+            if m.id != entry.id:
+                continue
+            last_of_range = m.ofs + m.count >= asked_end
+            if drop and rng.random() < drop:
+                dropped += 1
+            else:
+                blocks[m.ofs] = bytes(m.data[:m.count])
+            if not last_of_range:
+                continue
+        missing = [o for o in range(0, size, 90) if o not in blocks]
+        if not missing:
+            break
+        run_end = missing[0] + 90
+        while run_end < size and run_end not in blocks:
+            run_end += 90
+        asked_end = min(run_end, size)
+        conn.mav.log_request_data_send(1, 1, entry.id, missing[0], asked_end - missing[0])
+        requests += 1
+    conn.mav.log_request_end_send(1, 1)
+    return b"".join(blocks[o] for o in sorted(blocks)), dropped, requests
+
+
+def test_pymavlink_lists_and_downloads_byte_identical(vehicle):
+    h, files = vehicle
+    c = h.client(sysid=255, compid=190)
+    c.connect(5)
+    entries = _entries(c.conn)
+    assert [(e.id, e.num_logs, e.size) for e in entries] == [(0, 2, 70_001), (1, 2, 123_457)]
+    assert all(abs(e.time_utc - time.time()) < 3600 for e in entries)  # the files' mtimes
+    data, _, _ = _download(c.conn, entries[1])
+    assert data == files["11_30_15.ulg"]
+
+
+def test_ten_percent_of_log_data_dropped_still_byte_identical(vehicle):
+    h, files = vehicle
+    c = h.client(sysid=255, compid=190)
+    c.connect(5)
+    entries = _entries(c.conn)
+    data, dropped, requests = _download(c.conn, entries[0], drop=0.10, rng=np.random.default_rng(3))
+    assert dropped > 50 and requests > 1  # the loss happened and was re-requested
+    assert data == files["10_00_00.ulg"]
+
+
+def test_bad_requests_are_not_answered_and_nothing_else_is_disturbed(vehicle):
+    h, files = vehicle
+    c = h.client(sysid=255, compid=190)
+    c.connect(5)
+    entries = _entries(c.conn)
+    for log_id, ofs in ((7, 0), (0xFFFF, 0), (0, 70_001), (1, 10 ** 9)):
+        c.conn.mav.log_request_data_send(1, 1, log_id, ofs, 90 * 10)
+    deadline = time.monotonic() + 2.0
+    seen = {"LOG_DATA": 0, "HEARTBEAT": 0}
+    while time.monotonic() < deadline:  # 2 s of listening: telemetry, never LOG_DATA
+        m = c.conn.recv_match(type=["LOG_DATA", "HEARTBEAT"], blocking=True, timeout=0.2)
+        if m is not None:
+            seen[m.get_type()] += 1
+    assert seen["LOG_DATA"] == 0 and seen["HEARTBEAT"] >= 1
+    assert h.ep.stats()["gcs.log.refused"] == 4 and h.ep.counters["handler_errors"] == 0
+    data, _, _ = _download(c.conn, entries[0])  # and the next good request is served
+    assert data == files["10_00_00.ulg"]
+
+
+def test_telemetry_keeps_its_rate_during_a_download(vehicle, logs):
+    h, files = vehicle
+    big = logs[0] / "log" / DAY / "12_00_00.ulg"  # ~1 s of simulated time at full speed
+    big.write_bytes(np.random.default_rng(1).bytes(2_000_000))
+    c = h.client(sysid=255, compid=190)
+    c.connect(5)
+    entries = _entries(c.conn)
+    assert entries[2].size == 2_000_000
+    c.conn.mav.log_request_data_send(1, 1, entries[2].id, 0, entries[2].size)
+    att = []  # ATTITUDE time_boot_ms while LOG_DATA flows
+    n_data, end = 0, time.monotonic() + 30
+    while n_data * 90 < entries[2].size and time.monotonic() < end:
+        m = c.conn.recv_match(type=["LOG_DATA", "ATTITUDE"], blocking=True, timeout=1.0)
+        if m is None:
+            break
+        if m.get_type() == "LOG_DATA":
+            n_data += 1
+        elif n_data:
+            att.append(m.time_boot_ms)
+    assert n_data * 90 >= entries[2].size
+    span_s = (att[-1] - att[0]) * 1e-3
+    rate = (len(att) - 1) / span_s
+    asked_hz = 1e6 / h.ep.links["gcs"].table.interval_us(30)  # ATTITUDE's rate in simulated time
+    assert span_s > 0.1 and rate >= 0.9 * asked_hz
+
+
+class LossyRelay:
+    """A real UDP hop between the vehicle and a client that drops a fraction of LOG_DATA
+    (MAVLink 2 msgid 120) on its way to the client: MAVSDK itself stays unmodified."""
+
+    def __init__(self, listen_port, vehicle_port, loss, seed=0):
+        import socket
+        from mav_harness import free_udp_ports
+        self.client_port = free_udp_ports(1)[0]
+        self.vehicle = ("127.0.0.1", vehicle_port)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        self.sock.bind(("127.0.0.1", listen_port))
+        self.sock.settimeout(0.1)
+        self.loss, self.rng = loss, np.random.default_rng(seed)
+        self.dropped = self.forwarded = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        while not self._stop.is_set():
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except OSError:
+                continue
+            if addr == self.vehicle:
+                if len(data) > 9 and data[0] == 0xFD and data[7:10] == b"\x78\x00\x00" \
+                        and self.rng.random() < self.loss:
+                    self.dropped += 1
+                    continue
+                self.forwarded += 1
+                self.sock.sendto(data, ("127.0.0.1", self.client_port))
+            else:
+                self.sock.sendto(data, self.vehicle)
+
+    def close(self):
+        self._stop.set()
+        self._thread.join(timeout=2)
+        self.sock.close()
+
+
+def _mavsdk_download(port, out, index):
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.log_files.log_files import LogFiles, LogFilesResult
+    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        drone.add_any_connection(f"udpin://127.0.0.1:{port}")
+        system = drone.first_autopilot(30.0)
+        assert system is not None
+        lf = LogFiles(system)
+        entries = lf.get_entries()
+        done, results = threading.Event(), []
+
+        def cb(result, progress, _):
+            if result != LogFilesResult.NEXT:
+                results.append(result)
+                done.set()
+        lf.download_log_file_async(entries[index], str(out), cb)
+        assert done.wait(120)
+        return entries, results
+    finally:
+        drone.destroy()
+
+
+def test_mavsdk_with_ten_percent_of_log_data_dropped(vehicle, tmp_path):
+    pytest.importorskip("mavsdk")
+    from mavsdk.plugins.log_files.log_files import LogFilesResult
+    h, files = vehicle
+    relay = LossyRelay(h.api_cfg.remote_port, h.api_cfg.bind_port, loss=0.10, seed=5)
+    try:
+        out = tmp_path / "lossy.ulg"
+        _, results = _mavsdk_download(relay.client_port, out, 0)
+    finally:
+        relay.close()
+    assert relay.dropped > 30  # ~10 % of the ~780 LOG_DATA, and re-requested by MAVSDK
+    assert results == [LogFilesResult.SUCCESS]
+    assert out.read_bytes() == files["10_00_00.ulg"]
+
+
+def test_mavsdk_log_files_get_entries_and_download(vehicle, tmp_path):
+    mavsdk = pytest.importorskip("mavsdk")
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.log_files.log_files import LogFiles, LogFilesResult
+
+    h, files = vehicle
+    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        drone.add_any_connection(f"udpin://127.0.0.1:{h.api_cfg.remote_port}")
+        system = drone.first_autopilot(30.0)
+        assert system is not None
+        lf = LogFiles(system)
+        entries = lf.get_entries()
+        assert [e.size_bytes for e in entries] == [70_001, 123_457]
+        done, results = threading.Event(), []
+
+        def cb(result, progress, _):
+            if result != LogFilesResult.NEXT:
+                results.append(result)
+                done.set()
+        out = tmp_path / "mavsdk.ulg"
+        lf.download_log_file_async(entries[1], str(out), cb)
+        assert done.wait(120)
+        assert results == [LogFilesResult.SUCCESS]
+        assert out.read_bytes() == files["11_30_15.ulg"]
+    finally:
+        drone.destroy()
