@@ -221,14 +221,17 @@ class ParamStore:
                 self.load(candidate)
             except ParamError as e:
                 damaged.append(candidate)
-                self.load_errors.append(f"{e}; moved aside as {os.path.basename(candidate)}.corrupt.")
+                why = str(e).replace(f"cannot read parameter file {candidate}: ", "")
+                self.load_errors.append(f"Parameter file {candidate} is damaged ({why}); "
+                                        f"moved aside as {os.path.basename(candidate)}.corrupt.")
                 try:
                     os.replace(candidate, candidate + ".corrupt")
                 except OSError:
                     pass
                 continue
             if damaged:
-                self.load_errors[-1] = self.load_errors[-1][:-1] + f", using the previous copy {candidate}."
+                self.load_errors[-1] = self.load_errors[-1][:-1] + \
+                    f", using the previous copy {os.path.basename(candidate)}."
                 if candidate == bak:  # restore the main copy from the good one
                     saved_path, self.path = self.path, None
                     try:
