@@ -1,0 +1,227 @@
+"""Flight-log download throughput with MAVSDK's LogFiles plugin (mavsdk 4.1.0, unmodified)
+from `m4 sitl` on loopback, for the ULog of a 10-minute flight; also with 10 % of LOG_DATA
+dropped on the way (a real UDP relay), and, as the baseline of the same run, from the bare
+MAVLink endpoint polled at 100 Hz with no simulation behind it.
+
+    python -m bench.log_download [--minutes 10]
+
+The 10-minute log is a real ULog: the logged topics of a flown stage2-waypoints run,
+repeated with shifted timestamps until it covers 10 minutes (flying 10 minutes would take
+longer than the bench should). Figures, never assertions.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+import numpy as np
+
+
+class LossyRelay:
+    """A real UDP hop between the vehicle and a client that drops a fraction of LOG_DATA
+    (MAVLink 2 msgid 120) on its way to the client; the client itself stays unmodified."""
+
+    def __init__(self, listen_port: int, vehicle_port: int, loss: float, seed: int = 0):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", 0))
+        self.client_port = s.getsockname()[1]
+        s.close()
+        self.vehicle = ("127.0.0.1", vehicle_port)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        self.sock.bind(("127.0.0.1", listen_port))
+        self.sock.settimeout(0.1)
+        self.loss, self.rng = loss, np.random.default_rng(seed)
+        self.dropped = self.forwarded = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except OSError:
+                continue
+            if addr == self.vehicle:
+                if len(data) > 9 and data[0] == 0xFD and data[7:10] == b"\x78\x00\x00" \
+                        and self.rng.random() < self.loss:
+                    self.dropped += 1
+                    continue
+                self.forwarded += 1
+                self.sock.sendto(data, ("127.0.0.1", self.client_port))
+            else:
+                self.sock.sendto(data, self.vehicle)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+        self.sock.close()
+
+
+def mavsdk_download(port: int, out: str, index: int = -1, timeout_s: float = 600.0) -> dict:
+    """get_entries + download_log_file of entry `index` through MAVSDK on udpin port."""
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.log_files.log_files import LogFiles, LogFilesResult
+    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        drone.add_any_connection(f"udpin://127.0.0.1:{port}")
+        system = drone.first_autopilot(120.0)
+        if system is None:
+            raise RuntimeError("MAVSDK found no autopilot")
+        lf = LogFiles(system)
+        entries = lf.get_entries()
+        done, results = threading.Event(), []
+
+        def cb(result, progress, _):
+            if result != LogFilesResult.NEXT:
+                results.append(result)
+                done.set()
+        t0 = time.perf_counter()
+        lf.download_log_file_async(entries[index], out, cb)
+        done.wait(timeout_s)
+        wall = time.perf_counter() - t0
+        return {"entries": len(entries), "size": entries[index].size_bytes, "wall_s": wall,
+                "result": results[0].name if results else "TIMEOUT"}
+    finally:
+        drone.destroy()
+
+
+def make_flight_log(path: str, minutes: float = 10.0) -> dict:
+    """A ULog of `minutes` of flight from the topics of one flown stage2-waypoints run."""
+    from flightstack.logger.ulog_logger import UlogLogger
+    from sitl.scenarios.runner import run_scenario
+    from sitl.scenarios.schema import load
+    rec, holder = [], {}
+
+    def on_sim(sim):
+        holder["params"] = sim.params
+        sim.bus.taps.append(rec.append)
+    run_scenario(load("stage2-waypoints"), write_logs=False, on_sim=on_sim)
+    t0, t1 = rec[0].timestamp_us, rec[-1].timestamp_us
+    block = t1 - t0 + 1000
+    n = int(np.ceil(minutes * 60e6 / block))
+    log = UlogLogger(path, holder["params"], start_timestamp_us=t0, fsync_on_close=False)
+    for k in range(n):
+        shift = k * block
+        for m in rec:
+            if shift == 0:
+                log.tap(m)
+                continue
+            kw = {"timestamp_us": m.timestamp_us + shift}
+            if getattr(m, "timestamp_sample_us", None) is not None and dataclasses.is_dataclass(m):
+                kw["timestamp_sample_us"] = m.timestamp_sample_us + shift
+            try:
+                log.tap(dataclasses.replace(m, **kw))
+            except (TypeError, ValueError):
+                log.tap(m)
+        log.flush()
+    log.close()
+    return {"flight_s": round(n * block * 1e-6, 1), "recorded_block_s": round(block * 1e-6, 1),
+            "bytes": os.path.getsize(path)}
+
+
+def _endpoint_only(storage: str, out: str) -> dict:
+    """Baseline: the endpoint alone, polled every 10 ms of wall time (m4 sitl's edge rate)."""
+    from flightstack.bus import Bus
+    from flightstack.params import ParamStore
+    from mavlink.endpoint import MavlinkEndpoint
+    from mavlink.link import LinkConfig
+    ports = []
+    for _ in range(4):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", 0))
+        ports.append(s)
+    g, gr, a, ar = [s.getsockname()[1] for s in ports]
+    for s in ports:
+        s.close()
+    ep = MavlinkEndpoint(Bus(), ParamStore.default(), links=(LinkConfig("gcs", g, gr, link_id=0, mode="normal"),
+                                                             LinkConfig("api", a, ar, link_id=1, mode="onboard")),
+                         log_storage=storage)
+    ep.start()
+    stop = threading.Event()
+
+    def loop():
+        now = 0
+        while not stop.is_set():
+            now += 10_000
+            ep.poll(now)
+            time.sleep(0.01)
+    th = threading.Thread(target=loop, daemon=True)
+    th.start()
+    try:
+        return mavsdk_download(ar, out)
+    finally:
+        stop.set()
+        th.join(2)
+        ep.close()
+
+
+def _sitl_download(storage: str, out: str, loss: float) -> dict:
+    from mavlink.link import free_port_offset
+    off = free_port_offset(4000, salt=os.getpid())
+    env = dict(os.environ, M4_MAVLINK_PORT_OFFSET=str(off))
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
+    proc = subprocess.Popen([sys.executable, "-m", "sitl.cli", "sitl", "--storage", storage], cwd=storage,
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    relay = None
+    try:
+        port = 14540 + off
+        if loss > 0:
+            relay = LossyRelay(port, 14580 + off, loss, seed=1)
+            port = relay.client_port
+        r = mavsdk_download(port, out)
+        if relay is not None:
+            r["log_data_dropped"] = relay.dropped
+        return r
+    finally:
+        if relay is not None:
+            relay.close()
+        proc.terminate()
+        try:
+            proc.wait(30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
+def run(minutes: float = 10.0) -> dict:
+    with tempfile.TemporaryDirectory(prefix="m4-logdl-") as d:
+        storage = os.path.join(d, "storage")
+        day = os.path.join(storage, "log", "2026-01-01")
+        os.makedirs(day)
+        src = os.path.join(day, "12_00_00.ulg")
+        made = make_flight_log(src, minutes)
+        original = open(src, "rb").read()
+        out = {"log": made}
+        for name, fn in (("endpoint_only", lambda o: _endpoint_only(storage, o)),
+                         ("m4_sitl", lambda o: _sitl_download(storage, o, 0.0)),
+                         ("m4_sitl_10pct_log_data_dropped", lambda o: _sitl_download(storage, o, 0.10))):
+            dst = os.path.join(d, f"{name}.ulg")
+            r = fn(dst)
+            r["byte_identical"] = os.path.exists(dst) and open(dst, "rb").read() == original
+            r["mb_per_s"] = round(made["bytes"] / r["wall_s"] / 1e6, 2)
+            r["wall_s"] = round(r["wall_s"], 2)
+            out[name] = r
+        return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bench.log_download")
+    ap.add_argument("--minutes", type=float, default=10.0)
+    a = ap.parse_args(argv)
+    print(json.dumps(run(a.minutes)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
