@@ -1,7 +1,8 @@
 """Flight-log download throughput with MAVSDK's LogFiles plugin (mavsdk 4.1.0, unmodified)
-from `m4 sitl` on loopback, for the ULog of a 10-minute flight; also with 10 % of LOG_DATA
-dropped on the way (a real UDP relay), and, as the baseline of the same run, from the bare
-MAVLink endpoint polled at 100 Hz with no simulation behind it.
+from `m4 sitl` on loopback, for the ULog of a 10-minute flight. On a 1-minute log of the
+same flight, in the same run: the baseline (the endpoint alone, log passes only at the 100 Hz
+tick, as before the lockstep's idle hook served them) and the download with 10 % of LOG_DATA
+dropped on the way (a real UDP relay; MAVSDK re-requests).
 
     python -m bench.log_download [--minutes 10]
 
@@ -68,7 +69,7 @@ class LossyRelay:
         self.sock.close()
 
 
-def mavsdk_download(port: int, out: str, index: int = -1, timeout_s: float = 600.0) -> dict:
+def mavsdk_download(port: int, out: str, index: int = -1, timeout_s: float = 900.0) -> dict:
     """get_entries + download_log_file of entry `index` through MAVSDK on udpin port."""
     from mavsdk import ComponentType, Configuration, Mavsdk
     from mavsdk.plugins.log_files.log_files import LogFiles, LogFilesResult
@@ -130,7 +131,7 @@ def make_flight_log(path: str, minutes: float = 10.0) -> dict:
             "bytes": os.path.getsize(path)}
 
 
-def _endpoint_only(storage: str, out: str) -> dict:
+def _endpoint_only(storage: str, out: str, index: int) -> dict:
     """Baseline: the endpoint alone, polled every 10 ms of wall time (m4 sitl's edge rate)."""
     from flightstack.bus import Bus
     from flightstack.params import ParamStore
@@ -159,14 +160,14 @@ def _endpoint_only(storage: str, out: str) -> dict:
     th = threading.Thread(target=loop, daemon=True)
     th.start()
     try:
-        return mavsdk_download(ar, out)
+        return mavsdk_download(ar, out, index)
     finally:
         stop.set()
         th.join(2)
         ep.close()
 
 
-def _sitl_download(storage: str, out: str, loss: float) -> dict:
+def _sitl_download(storage: str, out: str, loss: float, index: int) -> dict:
     from mavlink.link import free_port_offset
     off = free_port_offset(4000, salt=os.getpid())
     env = dict(os.environ, M4_MAVLINK_PORT_OFFSET=str(off))
@@ -180,7 +181,7 @@ def _sitl_download(storage: str, out: str, loss: float) -> dict:
         if loss > 0:
             relay = LossyRelay(port, 14580 + off, loss, seed=1)
             port = relay.client_port
-        r = mavsdk_download(port, out)
+        r = mavsdk_download(port, out, index)
         if relay is not None:
             r["log_data_dropped"] = relay.dropped
         return r
@@ -199,19 +200,21 @@ def run(minutes: float = 10.0) -> dict:
         storage = os.path.join(d, "storage")
         day = os.path.join(storage, "log", "2026-01-01")
         os.makedirs(day)
-        src = os.path.join(day, "12_00_00.ulg")
-        made = make_flight_log(src, minutes)
-        original = open(src, "rb").read()
-        out = {"log": made}
-        for name, fn in (("endpoint_only", lambda o: _endpoint_only(storage, o)),
-                         ("m4_sitl", lambda o: _sitl_download(storage, o, 0.0)),
-                         ("m4_sitl_10pct_log_data_dropped", lambda o: _sitl_download(storage, o, 0.10))):
+        short, long_ = os.path.join(day, "11_00_00.ulg"), os.path.join(day, "12_00_00.ulg")  # ids 0, 1
+        out = {"log_1min": make_flight_log(short, 1.0), f"log_{minutes:g}min": make_flight_log(long_, minutes)}
+        cases = (("m4_sitl", long_, lambda o: _sitl_download(storage, o, 0.0, 1)),
+                 ("m4_sitl_1min", short, lambda o: _sitl_download(storage, o, 0.0, 0)),
+                 ("baseline_tick_only_1min", short, lambda o: _endpoint_only(storage, o, 0)),
+                 ("m4_sitl_1min_10pct_log_data_dropped", short, lambda o: _sitl_download(storage, o, 0.10, 0)))
+        for name, src, fn in cases:
             dst = os.path.join(d, f"{name}.ulg")
             r = fn(dst)
-            r["byte_identical"] = os.path.exists(dst) and open(dst, "rb").read() == original
-            r["mb_per_s"] = round(made["bytes"] / r["wall_s"] / 1e6, 2)
+            r["byte_identical"] = os.path.exists(dst) and open(dst, "rb").read() == open(src, "rb").read()
+            r["mb_per_s"] = round(r["size"] / r["wall_s"] / 1e6, 2)
             r["wall_s"] = round(r["wall_s"], 2)
             out[name] = r
+            if os.path.exists(dst):
+                os.unlink(dst)
         return out
 
 

@@ -45,8 +45,8 @@ INBOUND_BUDGET = 2000  # messages per link per poll; the rest wait for the next 
 STATUSTEXT_LEN = 50
 TLOG_SENT = 3
 # LOG_ENTRY / LOG_DATA per link per loop pass (PX4 bounds each pass of its log handler the
-# same way): at 100 passes a second ~2 MB/s, and the streams of the pass go out first.
-LOG_MESSAGES_PER_PASS = 240
+# same way; 128 = one MAVSDK chunk); the streams of a tick go out first.
+LOG_MESSAGES_PER_PASS = 128
 
 
 def _is_hex_key(text: str) -> bool:
@@ -448,6 +448,23 @@ class MavlinkEndpoint:
             ln.logs.request_end()
         else:
             ln.logs.erase()
+
+    def serve_logs(self) -> None:
+        """Between ticks (the runner's idle hook): log requests at the head of each link's
+        queue, then one log pass. Only LOG_* is taken, and only from the head, so every other
+        message is still handled in order at its tick; nothing here touches the simulation."""
+        try:
+            for ln in self.links.values():
+                for _ in range(16):
+                    item = ln.udp.peek()
+                    if item is None or item[0] != "msg" or not item[1].get_type().startswith("LOG_"):
+                        break
+                    ln.udp.drain(1)
+                    self._inbound(ln, item[1], item[2], self.now_us)
+                if ln.logs.state != "idle":
+                    self._send_logs(ln)
+        except Exception:
+            self.counters["poll_errors"] += 1
 
     def _send_logs(self, ln) -> None:
         for o in ln.logs.tick(LOG_MESSAGES_PER_PASS):

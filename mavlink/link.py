@@ -188,6 +188,11 @@ class UdpLink:
     def pending(self) -> int:
         return len(self._queue)
 
+    def peek(self):
+        """The oldest queued item without taking it (None when empty)."""
+        q = self._queue
+        return q[0] if q else None
+
     def note_partner(self, addr) -> None:
         """A sender of a valid, accepted message: it gets our streams from now on."""
         if addr == self.remote:

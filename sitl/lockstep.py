@@ -26,6 +26,7 @@ from flightstack.topics import (ActuatorMotors, BatteryStatus, FailureInjection,
 BATTERY_PERIOD_US = 100_000
 TRUTH_STATE_PERIOD_US = 4_000
 MAX_LAG_S = 0.1  # behind the pacing target by more than this: slow sim time down instead
+IDLE_SLICE_S = 0.002  # while waiting for real time, idle() runs this often (log downloads)
 
 
 class LockstepRunner:
@@ -43,6 +44,9 @@ class LockstepRunner:
         self.speed = float(speed)
         self.edge = edge
         self.edge_period_us = max(1, int(round(edge_period_s * 1e6)))
+        # Called between edges while pacing sleeps; must not touch simulation state (the
+        # endpoint serves log downloads there, so they are not bound to the 100 Hz edge).
+        self.idle: Callable[[], None] | None = None
         self.truth_state = truth_state
         self._faults = bus.subscribe(FailureInjection)
         self._last_motors = None
@@ -146,10 +150,22 @@ class LockstepRunner:
         due = self._pace_wall + (now_us - self._pace_sim_us) * 1e-6 / self.speed
         ahead = due - wall
         if ahead > 0.0:
-            time.sleep(ahead)
+            self._sleep_until(due)
         elif ahead < -MAX_LAG_S:
             # Cannot keep up: re-anchor so sim time runs slower, never skipping steps.
             self._pace_wall, self._pace_sim_us = wall, now_us
+
+    def _sleep_until(self, due: float) -> None:
+        idle = self.idle
+        while True:
+            left = due - time.perf_counter()
+            if left <= 0.0:
+                return
+            if idle is None:
+                time.sleep(left)
+                return
+            time.sleep(min(left, IDLE_SLICE_S))
+            idle()
 
     # ---- running ------------------------------------------------------------------------
     def run(self, duration_s: float, stop: Callable[[int], bool] = lambda now_us: False) -> int:

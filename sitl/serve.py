@@ -89,6 +89,7 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
         from sitl.viewer import attach as attach_view
         view_rec = attach_view(sim, log_dir, live=True, name=f"m4 sitl {instance}")
     sim.runner.edge = endpoint.poll
+    sim.runner.idle = endpoint.serve_logs  # log downloads also while pacing waits
     gcs, api = endpoint.links["gcs"].config, endpoint.links["api"].config
     print(f"m4 sitl: serving MAVLink (GCS udp {gcs.bind_port} -> {gcs.remote_port}, "
           f"API {api.bind_port} -> {api.remote_port}), "

@@ -251,3 +251,30 @@ def test_mavsdk_log_files_get_entries_and_download(vehicle, tmp_path):
         assert out.read_bytes() == files["11_30_15.ulg"]
     finally:
         drone.destroy()
+
+
+def test_between_ticks_only_log_requests_at_the_head_are_taken(logs):
+    """serve_logs() (run while the lockstep waits for real time) answers log requests early
+    but never takes another message out of order: commands still wait for their tick."""
+    h = Harness(log_storage=str(logs[0]))
+    try:
+        c = h.client(sysid=255, compid=190)
+        h.step(110)
+        c.connect(2)
+        h.step()  # the client's heartbeat: handled
+        c.conn.mav.log_request_list_send(1, 1, 0, 0xFFFF)
+        c.conn.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+        c.conn.mav.log_request_data_send(1, 1, 0, 0, 900)
+        udp = h.ep.links["gcs"].udp
+        assert h.run_until(lambda: udp.pending() >= 3, 5)
+        h.ep.serve_logs()
+        assert udp.pending() == 2 and h.stack.commands == []  # the list only
+        got = c.recv(lambda m: m.get_type() == "LOG_ENTRY", 5)
+        assert got is not None and got.num_logs == 2
+        h.step(2)  # the tick: the command (the scripted stack sees it a step later), then the data request
+        assert [cmd.command for cmd in h.stack.commands] == [400]
+        h.ep.serve_logs()
+        data = c.recv(lambda m: m.get_type() == "LOG_DATA", 5)
+        assert data is not None and data.ofs == 0
+    finally:
+        h.close()

@@ -112,3 +112,40 @@ def test_paced_run_does_not_exceed_speed():
         assert runner.achieved_rtf < 20.0 * 1.1  # sleeping can only slow it down
     finally:
         plant.close()
+
+
+def test_idle_hook_runs_only_while_pacing_waits():
+    import time as _time
+    from flightstack.bus import Bus
+    from sitl.lockstep import LockstepRunner
+
+    class Clock:  # a plant and scheduler that cost nothing, so pacing has to wait
+        time_us = 0
+
+        def step(self):
+            self.time_us += 1000
+
+        def truth(self):
+            return None
+
+    class Sched:
+        profile = False
+
+        def run_until(self, now):
+            pass
+
+    class NoSensors:
+        def sample(self, now, truth):
+            return ()
+
+    calls = []
+    r = LockstepRunner(Clock(), NoSensors(), None, Bus(), Sched(), speed=1.0)
+    r.idle = lambda: calls.append(_time.perf_counter())
+    r.truth_state = False
+    r.bus.publish = lambda m: None
+    r.run(0.1)
+    assert len(calls) >= 10  # ~every 2 ms of the ~100 ms waited
+    calls.clear()
+    r.speed = 0.0
+    r.run(0.1)
+    assert calls == []  # as fast as possible: no waiting, no idle
