@@ -97,21 +97,32 @@ def mavsdk_download(port: int, out: str, index: int = -1, timeout_s: float = 900
         drone.destroy()
 
 
+_RECORDED: dict = {}
+
+
+def _recorded_flight():
+    """Every publication of one flown stage2-waypoints run (recorded once per process)."""
+    if not _RECORDED:
+        from sitl.scenarios.runner import run_scenario
+        from sitl.scenarios.schema import load
+        rec = []
+
+        def on_sim(sim):
+            _RECORDED["params"] = sim.params
+            sim.bus.taps.append(rec.append)
+        run_scenario(load("stage2-waypoints"), write_logs=False, on_sim=on_sim)
+        _RECORDED["rec"] = rec
+    return _RECORDED["rec"], _RECORDED["params"]
+
+
 def make_flight_log(path: str, minutes: float = 10.0) -> dict:
     """A ULog of `minutes` of flight from the topics of one flown stage2-waypoints run."""
     from flightstack.logger.ulog_logger import UlogLogger
-    from sitl.scenarios.runner import run_scenario
-    from sitl.scenarios.schema import load
-    rec, holder = [], {}
-
-    def on_sim(sim):
-        holder["params"] = sim.params
-        sim.bus.taps.append(rec.append)
-    run_scenario(load("stage2-waypoints"), write_logs=False, on_sim=on_sim)
+    rec, params = _recorded_flight()
     t0, t1 = rec[0].timestamp_us, rec[-1].timestamp_us
     block = t1 - t0 + 1000
     n = int(np.ceil(minutes * 60e6 / block))
-    log = UlogLogger(path, holder["params"], start_timestamp_us=t0, fsync_on_close=False)
+    log = UlogLogger(path, params, start_timestamp_us=t0, fsync_on_close=False)
     for k in range(n):
         shift = k * block
         for m in rec:
