@@ -154,7 +154,7 @@ def test_sitl_keeps_storage_per_instance_and_reports_damage(tmp_path):
     r = _sitl(tmp_path, "--param", "MPC_XY_CRUISE=6.5")
     storage = tmp_path / "m4-sitl" / "0"
     assert r.returncode == 0, r.stderr
-    assert f"storage {storage}" in r.stderr
+    assert f"storage {storage}" in r.stderr, r.stderr
     assert json.load(open(storage / "params.json"))["MPC_XY_CRUISE"] == 6.5
     _plans(str(storage))  # plans as an upload would have stored them
     ParamStore.default(str(storage / "params.json")).set("MPC_XY_CRUISE", 8.0)  # a second good copy
@@ -170,4 +170,4 @@ def test_sitl_keeps_storage_per_instance_and_reports_damage(tmp_path):
     assert [_fields(i) for i in s.items(0)] == [_fields(i) for i in MISSION[:3]]
     other = tmp_path / "elsewhere"
     r = _sitl(tmp_path, "--storage", str(other))
-    assert r.returncode == 0 and (other / "params.json").exists() and f"storage {other}" in r.stderr
+    assert r.returncode == 0 and (other / "params.json").exists() and f"storage {other}" in r.stderr, r.stderr
