@@ -206,17 +206,23 @@ def _sitl_download(storage: str, out: str, loss: float, index: int) -> dict:
             proc.kill()
 
 
-def run(minutes: float = 10.0) -> dict:
+def run(minutes: float = 10.0, lossy_minutes: float = 0.1) -> dict:
     with tempfile.TemporaryDirectory(prefix="m4-logdl-") as d:
         storage = os.path.join(d, "storage")
         day = os.path.join(storage, "log", "2026-01-01")
         os.makedirs(day)
-        short, long_ = os.path.join(day, "11_00_00.ulg"), os.path.join(day, "12_00_00.ulg")  # ids 0, 1
-        out = {"log_1min": make_flight_log(short, 1.0), f"log_{minutes:g}min": make_flight_log(long_, minutes)}
-        cases = (("m4_sitl", long_, lambda o: _sitl_download(storage, o, 0.0, 1)),
-                 ("m4_sitl_1min", short, lambda o: _sitl_download(storage, o, 0.0, 0)),
-                 ("baseline_tick_only_1min", short, lambda o: _endpoint_only(storage, o, 0)),
-                 ("m4_sitl_1min_10pct_log_data_dropped", short, lambda o: _sitl_download(storage, o, 0.10, 0)))
+        # ids 0, 1, 2 (oldest first)
+        tiny, short, long_ = (os.path.join(day, n) for n in ("10_00_00.ulg", "11_00_00.ulg", "12_00_00.ulg"))
+        out = {f"log_{lossy_minutes:g}min": make_flight_log(tiny, lossy_minutes),
+               "log_1min": make_flight_log(short, 1.0), f"log_{minutes:g}min": make_flight_log(long_, minutes)}
+        print(json.dumps(out), file=sys.stderr, flush=True)
+        # MAVSDK re-asks for a lost block only after its last block arrived or a 0.5 s
+        # timeout, so the lossy case runs on a short log.
+        cases = (("m4_sitl", long_, lambda o: _sitl_download(storage, o, 0.0, 2)),
+                 ("m4_sitl_1min", short, lambda o: _sitl_download(storage, o, 0.0, 1)),
+                 ("baseline_tick_only_1min", short, lambda o: _endpoint_only(storage, o, 1)),
+                 (f"m4_sitl_{lossy_minutes:g}min_10pct_log_data_dropped", tiny,
+                  lambda o: _sitl_download(storage, o, 0.10, 0)))
         for name, src, fn in cases:
             dst = os.path.join(d, f"{name}.ulg")
             r = fn(dst)
@@ -224,8 +230,10 @@ def run(minutes: float = 10.0) -> dict:
             r["mb_per_s"] = round(r["size"] / r["wall_s"] / 1e6, 2)
             r["wall_s"] = round(r["wall_s"], 2)
             out[name] = r
+            print(json.dumps({name: r}), file=sys.stderr, flush=True)
             if os.path.exists(dst):
                 os.unlink(dst)
+        out["load_average_1min"] = round(os.getloadavg()[0], 1)
         return out
 
 
