@@ -16,7 +16,6 @@ import argparse
 import dataclasses
 import json
 import os
-import shutil
 import socket
 import subprocess
 import sys
@@ -76,7 +75,7 @@ def mavsdk_download(port: int, out: str, index: int = -1, timeout_s: float = 900
     drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     try:
         drone.add_any_connection(f"udpin://127.0.0.1:{port}")
-        system = drone.first_autopilot(120.0)
+        system = drone.first_autopilot(min(120.0, timeout_s))
         if system is None:
             raise RuntimeError("MAVSDK found no autopilot")
         lf = LogFiles(system)

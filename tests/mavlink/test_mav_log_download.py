@@ -1,8 +1,6 @@
 """Log download over real UDP from the endpoint: pymavlink (also with 10 % of LOG_DATA
 dropped and re-requested, as QGroundControl does), bad requests, telemetry kept flowing,
 and MAVSDK's LogFiles plugin, unmodified."""
-import os
-import threading
 import time
 
 import numpy as np
@@ -145,112 +143,29 @@ def test_telemetry_keeps_its_rate_during_a_download(vehicle, logs):
     assert span_s > 0.1 and rate >= 0.9 * asked_hz
 
 
-class LossyRelay:
-    """A real UDP hop between the vehicle and a client that drops a fraction of LOG_DATA
-    (MAVLink 2 msgid 120) on its way to the client: MAVSDK itself stays unmodified."""
-
-    def __init__(self, listen_port, vehicle_port, loss, seed=0):
-        import socket
-        from mav_harness import free_udp_ports
-        self.client_port = free_udp_ports(1)[0]
-        self.vehicle = ("127.0.0.1", vehicle_port)
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
-        self.sock.bind(("127.0.0.1", listen_port))
-        self.sock.settimeout(0.1)
-        self.loss, self.rng = loss, np.random.default_rng(seed)
-        self.dropped = self.forwarded = 0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
-
-    def _run(self):
-        while not self._stop.is_set():
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except OSError:
-                continue
-            if addr == self.vehicle:
-                if len(data) > 9 and data[0] == 0xFD and data[7:10] == b"\x78\x00\x00" \
-                        and self.rng.random() < self.loss:
-                    self.dropped += 1
-                    continue
-                self.forwarded += 1
-                self.sock.sendto(data, ("127.0.0.1", self.client_port))
-            else:
-                self.sock.sendto(data, self.vehicle)
-
-    def close(self):
-        self._stop.set()
-        self._thread.join(timeout=2)
-        self.sock.close()
-
-
-def _mavsdk_download(port, out, index):
-    from mavsdk import ComponentType, Configuration, Mavsdk
-    from mavsdk.plugins.log_files.log_files import LogFiles, LogFilesResult
-    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    try:
-        drone.add_any_connection(f"udpin://127.0.0.1:{port}")
-        system = drone.first_autopilot(30.0)
-        assert system is not None
-        lf = LogFiles(system)
-        entries = lf.get_entries()
-        done, results = threading.Event(), []
-
-        def cb(result, progress, _):
-            if result != LogFilesResult.NEXT:
-                results.append(result)
-                done.set()
-        lf.download_log_file_async(entries[index], str(out), cb)
-        assert done.wait(120)
-        return entries, results
-    finally:
-        drone.destroy()
+def test_mavsdk_log_files_get_entries_and_download(vehicle, tmp_path):
+    pytest.importorskip("mavsdk")
+    from bench.log_download import mavsdk_download
+    h, files = vehicle
+    out = tmp_path / "mavsdk.ulg"
+    r = mavsdk_download(h.api_cfg.remote_port, str(out), 1, timeout_s=120)
+    assert (r["entries"], r["size"], r["result"]) == (2, 123_457, "SUCCESS")
+    assert out.read_bytes() == files["11_30_15.ulg"]
 
 
 def test_mavsdk_with_ten_percent_of_log_data_dropped(vehicle, tmp_path):
     pytest.importorskip("mavsdk")
-    from mavsdk.plugins.log_files.log_files import LogFilesResult
+    from bench.log_download import LossyRelay, mavsdk_download
     h, files = vehicle
     relay = LossyRelay(h.api_cfg.remote_port, h.api_cfg.bind_port, loss=0.10, seed=5)
     try:
         out = tmp_path / "lossy.ulg"
-        _, results = _mavsdk_download(relay.client_port, out, 0)
+        r = mavsdk_download(relay.client_port, str(out), 0, timeout_s=120)
     finally:
         relay.close()
     assert relay.dropped > 30  # ~10 % of the ~780 LOG_DATA, and re-requested by MAVSDK
-    assert results == [LogFilesResult.SUCCESS]
+    assert r["result"] == "SUCCESS"
     assert out.read_bytes() == files["10_00_00.ulg"]
-
-
-def test_mavsdk_log_files_get_entries_and_download(vehicle, tmp_path):
-    mavsdk = pytest.importorskip("mavsdk")
-    from mavsdk import ComponentType, Configuration, Mavsdk
-    from mavsdk.plugins.log_files.log_files import LogFiles, LogFilesResult
-
-    h, files = vehicle
-    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    try:
-        drone.add_any_connection(f"udpin://127.0.0.1:{h.api_cfg.remote_port}")
-        system = drone.first_autopilot(30.0)
-        assert system is not None
-        lf = LogFiles(system)
-        entries = lf.get_entries()
-        assert [e.size_bytes for e in entries] == [70_001, 123_457]
-        done, results = threading.Event(), []
-
-        def cb(result, progress, _):
-            if result != LogFilesResult.NEXT:
-                results.append(result)
-                done.set()
-        out = tmp_path / "mavsdk.ulg"
-        lf.download_log_file_async(entries[1], str(out), cb)
-        assert done.wait(120)
-        assert results == [LogFilesResult.SUCCESS]
-        assert out.read_bytes() == files["11_30_15.ulg"]
-    finally:
-        drone.destroy()
 
 
 def test_between_ticks_only_log_requests_at_the_head_are_taken(logs):
