@@ -69,7 +69,7 @@ class _Link:
         self.table = make_table(config.mode)
         self.missions = MissionProtocol(sysid, COMPID, missions, current_seq=current_seq)
         self.logs = LogProtocol(log_source)
-        self.log_peer = None  # (addr, sysid, compid) of the last log request
+        self.log_peer = None  # address of the last log request: replies go there
 
 
 class MavlinkEndpoint:
