@@ -118,8 +118,9 @@ def make_flight_log(path: str, minutes: float = 10.0) -> dict:
     """A ULog of `minutes` of flight from the topics of one flown stage2-waypoints run."""
     from flightstack.logger.ulog_logger import UlogLogger
     rec, params = _recorded_flight()
-    t0, t1 = rec[0].timestamp_us, rec[-1].timestamp_us
-    block = t1 - t0 + 1000
+    t0 = rec[0].timestamp_us
+    rec = [m for m in rec if m.timestamp_us - t0 <= minutes * 60e6]  # a short log: the start only
+    block = rec[-1].timestamp_us - t0 + 1000
     n = int(np.ceil(minutes * 60e6 / block))
     log = UlogLogger(path, params, start_timestamp_us=t0, fsync_on_close=False)
     for k in range(n):
