@@ -182,8 +182,11 @@ def test_between_ticks_only_log_requests_at_the_head_are_taken(logs):
         c.conn.mav.log_request_data_send(1, 1, 0, 0, 900)
         udp = h.ep.links["gcs"].udp
         assert h.run_until(lambda: udp.pending() >= 3, 5)
+        while udp.peek()[1].get_type() == "HEARTBEAT":  # a late one of connect()'s: not under test
+            udp.drain(1)
         h.ep.serve_logs()
-        assert udp.pending() == 2 and h.stack.commands == []  # the list only
+        left = [item[1].get_type() for item in list(udp._queue) if item[1].get_type() != "HEARTBEAT"]
+        assert left == ["COMMAND_LONG", "LOG_REQUEST_DATA"] and h.stack.commands == []  # the list only
         got = c.recv(lambda m: m.get_type() == "LOG_ENTRY", 5)
         assert got is not None and got.num_logs == 2
         h.step(2)  # the tick: the command (the scripted stack sees it a step later), then the data request
