@@ -36,11 +36,17 @@ class Battery:
     def open_circuit_v(self) -> float:
         return self.cells * float(np.interp(self.remaining, OCV_SOC, OCV_V))
 
+    def terminal_v(self, current_a: float, remaining: float | None = None) -> float:
+        """Pack voltage under load: open-circuit (at `remaining`, default the pack's) minus
+        the internal-resistance drop."""
+        soc = self.remaining if remaining is None else remaining
+        return self.cells * (float(np.interp(soc, OCV_SOC, OCV_V)) - current_a * CELL_RESISTANCE_OHM)
+
     def step(self, now_us: int, dt_s: float, T: np.ndarray) -> BatteryStatus:
         """Drain for dt_s at the current drawn by thrusts T and report the pack's state."""
         current = self.current_a(T)
         self.discharged_mah += current * dt_s / 3.6
-        voltage = self.open_circuit_v() - current * CELL_RESISTANCE_OHM * self.cells
+        voltage = self.terminal_v(current)
         return BatteryStatus(timestamp_us=now_us, voltage_v=voltage, current_a=current,
                              remaining=self.remaining, discharged_mah=self.discharged_mah,
                              cell_count=self.cells)

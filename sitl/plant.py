@@ -78,6 +78,7 @@ class Plant:
         self.dt_s = float(dt_s)
         self.dt_us = int(round(dt_s * 1e6))
         self.drag_coeff = float(drag_coeff)
+        self.aero = None  # sitl.aero.Aerodynamics: drag, turbulence, ground effect, battery limit
         self._wind_W = (0.0, 0.0, 0.0)
         if wind_N is not None:
             self.set_wind(wind_N)
@@ -288,6 +289,8 @@ class Plant:
         # The rotors' reaction moments are pure couples: on the servo-held legs they reach
         # the base unchanged, so they go into the one base torque with the damping.
         mx, my, mz = g * w[0], g * w[1], g * w[2]
+        if self.aero is not None:
+            self.aero.apply(self, states, pos, self._state_cache[1], v)
         for i in range(4):
             T[i] += alpha * (Tc[i] - T[i])
             Ti = T[i] * eff[i]

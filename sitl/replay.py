@@ -63,6 +63,9 @@ def replay_folder(folder: str, out_dir: str | None) -> dict:
         meta = json.load(f)
     o = dict(meta["options"])
     o["wind_N"] = tuple(o.get("wind_N", (0, 0, 0)))
+    o.setdefault("aero", False)  # run folders from before the plant had aerodynamics
+    if o.get("drag_coeff") is None:
+        o["drag_coeff"] = 0.02 if any(o["wind_N"]) else 0.0
     o["journal_path"] = os.path.join(out_dir, "inputs.jsonl") if out_dir else None
     # As fast as possible, but the flight's SIM_SPEED kept: timeouts scale with it.
     o["params"] = {"SIM_SPEED": o.get("speed", 0.0), **o.get("params", {})}

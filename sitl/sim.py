@@ -30,9 +30,12 @@ class SimOptions:
     truth_state: bool = False
     noise_scale: float = 1.0
     wind_N: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    # Translational drag, N/(m/s)^2. The thesis neglects it; wind acts only through it, so
-    # a scenario with wind and no drag gets a small default.
-    drag_coeff: float | None = None
+    gust_std_m_s: float = 0.0  # Dryden turbulence, horizontal intensity
+    # Plant aerodynamics (sitl.aero: body and rotor drag, turbulence, ground effect, rotor
+    # thrust limited by the battery). Off reproduces the thesis's vacuum plant.
+    aero: bool = True
+    # Legacy isotropic drag on the base, N/(m/s)^2, on top of (or instead of) the above.
+    drag_coeff: float = 0.0
     params: dict[str, float] = field(default_factory=dict)
     param_file: str | None = None
     storage_dir: str | None = None
@@ -66,16 +69,20 @@ class Simulation:
         self.model = model_for(self.params)
         self.projection = LocalProjection()
         rng = np.random.default_rng(opts.seed)
-        sensor_rng, self.harness_rng = rng.spawn(2)
-        drag = opts.drag_coeff
-        if drag is None:
-            drag = 0.02 if any(opts.wind_N) else 0.0
-        self.plant = Plant(self.model, articulation=opts.articulation, drag_coeff=drag,
+        # spawn(3)'s first two children are spawn(2)'s: adding the air's kept older flights.
+        sensor_rng, self.harness_rng, air_rng = rng.spawn(3)
+        self.plant = Plant(self.model, articulation=opts.articulation, drag_coeff=opts.drag_coeff or 0.0,
                            wind_N=np.asarray(opts.wind_N, dtype=float))
         self.plant.reset(p_N=(0.0, 0.0, 0.0), on_ground=True)
         self.sensors = SensorSuite(SensorConfig(scale=opts.noise_scale), rng=sensor_rng,
                                    projection=self.projection)
         self.battery = Battery()
+        if opts.aero:
+            from sitl.aero import Aerodynamics
+            self.plant.aero = Aerodynamics(self.model, wind_N=opts.wind_N, gust_std_m_s=opts.gust_std_m_s,
+                                           rng=air_rng, battery=self.battery, dt_s=self.plant.dt_s)
+        elif opts.gust_std_m_s > 0:
+            raise ValueError("wind.gust_std_m_s needs the plant aerodynamics (aero = true)")
         self.stack = FlightStack(self.bus, self.params, self.model, truth_state=opts.truth_state,
                                  storage_dir=opts.storage_dir, profile=opts.profile)
         self.runner = LockstepRunner(self.plant, self.sensors, self.battery, self.bus,

@@ -234,3 +234,42 @@ def com_B(model: M4Model, phi: np.ndarray) -> np.ndarray:
 
 
 NOMINAL = M4Model()
+
+
+@dataclass(frozen=True)
+class AeroCoefficients:
+    """Aerodynamic constants of the M4 in aerial mode (the plant applies them; the ROM may
+    predict the body drag). The thesis neglects aerodynamics, so these are engineering
+    estimates from the geometry above, documented so they can be replaced by measurements.
+
+    Body drag, quadratic, per body axis: F_a = -1/2 rho CdA_a |v_a| v_a (a = x, y, z of the
+    air-relative velocity in FRD). CdA from the box (0.30 x 0.24 x 0.10 m, Cd ~1.05 for a
+    bluff box, Hoerner "Fluid-Dynamic Drag" ch. 3) plus the four legs at the nominal
+    posture: links ~0.2 x 0.03 m cylinders (Cd 1.2) and the rotor guards/wheels, 0.2 m
+    across and 0.04 m thick seen edge-on (Cd ~1.0). Seen from ahead: box 0.024 m^2 + four
+    guards edge-on 0.032 m^2; from the side: box 0.030 + links 4 x 0.006 + guards 0.032;
+    from above: box 0.072 + links 0.024 (the guards' top is the rotors' own disc, whose
+    drag is the rotor term below)."""
+
+    air_density_kg_m3: float = 1.225  # ISA sea level
+    body_cda_m2: tuple[float, float, float] = (0.057, 0.091, 0.105)  # x (frontal), y (side), z (top)
+    # Rotor drag (induced drag + blade flapping, the "H-force"): in the rotor plane, against
+    # the rotor's in-plane airspeed, proportional to the rotor's speed omega ~ sqrt(T)
+    # (Martin & Salaun, ICRA 2010; Faessler et al., RA-L 2018 lump it at hover as a
+    # constant). sqrt(T) keeps a stopped rotor drag-free, which matters after a loss.
+    # Value: 0.075 N per m/s per rotor at the hover thrust (0.3 N s/m for the vehicle),
+    # the low end of what is measured on ~1 kg quadrotors per kg, since the M4's rotors
+    # are small for its mass and shrouded.
+    rotor_drag_N_per_m_s_at_hover: float = 0.075
+    # Ground effect (Cheeseman & Bennett 1955): T_IGE / T_OGE = 1 / (1 - (R / 4z)^2), z the
+    # rotor height along its axis; applied below one rotor diameter, made continuous at
+    # the cut-off, and capped where the formula leaves its fitted range (z < R / 2).
+    ground_effect_max_gain: float = 1.3
+    # Maximum thrust follows the pack: T_max = T_max_rated (V / V_rated)^2 (thrust ~ omega^2,
+    # omega ~ V at full throttle). V_rated: the pack at full charge carrying the hover
+    # current, i.e. the thesis's 30 N / 50 N are the rotor's capability in flight on a full
+    # pack; more load or less charge gives less.
+    battery_thrust_exponent: float = 2.0
+
+
+AERO = AeroCoefficients()

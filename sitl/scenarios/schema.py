@@ -29,8 +29,8 @@ __all__ = ["Criteria", "Fault", "Key", "KEYS", "Scenario", "ScenarioError", "Tur
            "builtin_names", "load", "parse", "parse_set_args", "to_toml_dict", "validate_key"]
 
 BUILTIN_DIR = Path(__file__).resolve().parents[2] / "missions" / "scenarios"
-# Steady wind is modelled as drag on the air-relative velocity; this is the range the
-# scenarios exercise it over. Turbulence (gusts) is not modelled at all.
+# Per-axis bound of a wind setting; the plant's air model (sitl.aero.check_wind) then
+# refuses what it cannot represent (mean wind, Dryden intensity) in _check_whole.
 WIND_MAX_M_S = 30.0
 
 
@@ -109,8 +109,8 @@ KEYS: tuple[Key, ...] = (
     Key("initial.takeoff_alt_m", "takeoff_alt_m", "float", 1.0, 100.0, override="takeoff_alt_m"),
     Key("wind.N", "wind_N", "vec3", -WIND_MAX_M_S, WIND_MAX_M_S, override="wind.N",
         why="steady wind per axis, m/s"),
-    Key("wind.gust_std_m_s", "gust_std_m_s", "float", 0.0, 0.0,
-        why="turbulence is not modelled: the plant applies steady wind only"),
+    Key("wind.gust_std_m_s", "gust_std_m_s", "float", 0.0, 5.0,
+        why="Dryden turbulence, horizontal intensity, m/s"),
     Key("sensors.noise_scale", "sensor_noise_scale", "float", 0, 100, override="sensor_noise_scale"),
     Key("waypoints.hold_s", "waypoints.hold_s", "float", 0, 600),
     Key("waypoints.speed_m_s", "waypoints.speed_m_s", "float", 0.1, 30),
@@ -221,6 +221,11 @@ def _check_whole(src: str, scn: Scenario) -> Scenario:
         if f.at_waypoint is not None and scn.kind not in ("waypoints", "mission"):
             raise _fail(src, f"fault[{i}].at_waypoint", "only waypoint scenarios have waypoints")
     _check_schedule(src, scn.faults)
+    from sitl.aero import WindError, check_wind
+    try:
+        check_wind(scn.wind_N, scn.gust_std_m_s)
+    except WindError as e:
+        raise _fail(src, e.key, e.why) from None
     return scn
 
 
