@@ -34,6 +34,8 @@ class SimOptions:
     # Plant aerodynamics (sitl.aero: body and rotor drag, turbulence, ground effect, rotor
     # thrust limited by the battery). Off reproduces the thesis's vacuum plant.
     aero: bool = True
+    # With aero: each rotor's maximum thrust follows the pack voltage (rated at full charge).
+    battery_thrust_limit: bool = True
     # Legacy isotropic drag on the base, N/(m/s)^2, on top of (or instead of) the above.
     drag_coeff: float = 0.0
     params: dict[str, float] = field(default_factory=dict)
@@ -80,7 +82,8 @@ class Simulation:
         if opts.aero:
             from sitl.aero import Aerodynamics
             self.plant.aero = Aerodynamics(self.model, wind_N=opts.wind_N, gust_std_m_s=opts.gust_std_m_s,
-                                           rng=air_rng, battery=self.battery, dt_s=self.plant.dt_s)
+                                           rng=air_rng, dt_s=self.plant.dt_s,
+                                           battery=self.battery if opts.battery_thrust_limit else None)
         elif opts.gust_std_m_s > 0:
             raise ValueError("wind.gust_std_m_s needs the plant aerodynamics (aero = true)")
         self.stack = FlightStack(self.bus, self.params, self.model, truth_state=opts.truth_state,
