@@ -95,7 +95,8 @@ HOVER = '[scenario]\nname="x"\n'
      "fault[1].at_waypoint", "already fails at waypoint 2"),
     # wind or turbulence outside what the model supports
     (HOVER + "[wind]\nN=[45, 0, 0]\n", "wind.N[0]", "steady wind per axis"),
-    (HOVER + "[wind]\ngust_std_m_s=1.5\n", "wind.gust_std_m_s", "turbulence is not modelled"),
+    (HOVER + "[wind]\ngust_std_m_s=6\n", "wind.gust_std_m_s", "outside [0.0, 5.0]"),
+    (HOVER + "[wind]\nN=[20, 15, 0]\n", "wind.N", "horizontal mean wind 25.0 m/s"),
     # a rotor that does not exist, a fraction outside [0, 1]
     (HOVER + "[[fault]]\ntime_s=1\nrotor=0\n", "fault[0].rotor", "rotors 1..4"),
     (HOVER + "[[fault]]\ntime_s=1\nlost_fraction=-0.2\n", "fault[0].lost_fraction", "outside [0.0, 1.0]"),
