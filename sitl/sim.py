@@ -32,12 +32,15 @@ class SimOptions:
     wind_N: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_std_m_s: float = 0.0  # Dryden turbulence, horizontal intensity
     # Plant aerodynamics (sitl.aero: body and rotor drag, turbulence, ground effect, rotor
-    # thrust limited by the battery). Off reproduces the thesis's vacuum plant.
-    aero: bool = True
+    # thrust limited by the battery). Off by default for now: with it on, the failure detector
+    # (whose model has no drag) flags intact rotors in the agile turns, and the sagging battery
+    # takes the 5 % thrust margin a one-rotor loss at 30 N leaves (docs/aerodynamics.md).
+    aero: bool = False
     # With aero: each rotor's maximum thrust follows the pack voltage (rated at full charge).
     battery_thrust_limit: bool = True
-    # Legacy isotropic drag on the base, N/(m/s)^2, on top of (or instead of) the above.
-    drag_coeff: float = 0.0
+    # Isotropic drag on the base, N/(m/s)^2, without aero; None: a small default when there is
+    # wind (wind acts through it), none otherwise.
+    drag_coeff: float | None = None
     params: dict[str, float] = field(default_factory=dict)
     param_file: str | None = None
     storage_dir: str | None = None
@@ -73,7 +76,10 @@ class Simulation:
         rng = np.random.default_rng(opts.seed)
         # spawn(3)'s first two children are spawn(2)'s: adding the air's kept older flights.
         sensor_rng, self.harness_rng, air_rng = rng.spawn(3)
-        self.plant = Plant(self.model, articulation=opts.articulation, drag_coeff=opts.drag_coeff or 0.0,
+        drag = opts.drag_coeff
+        if drag is None:
+            drag = 0.02 if any(opts.wind_N) and not opts.aero else 0.0
+        self.plant = Plant(self.model, articulation=opts.articulation, drag_coeff=drag,
                            wind_N=np.asarray(opts.wind_N, dtype=float))
         self.plant.reset(p_N=(0.0, 0.0, 0.0), on_ground=True)
         self.sensors = SensorSuite(SensorConfig(scale=opts.noise_scale), rng=sensor_rng,

@@ -66,6 +66,7 @@ class Scenario:
     seed: int = 1
     takeoff_alt_m: float = 5.0
     truth_state: bool = False
+    aero: bool = False  # plant aerodynamics (drag, turbulence, ground effect, battery-limited thrust)
     sensor_noise_scale: float = 1.0
     wind_N: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_std_m_s: float = 0.0

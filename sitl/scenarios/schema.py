@@ -106,6 +106,7 @@ KEYS: tuple[Key, ...] = (
     Key("scenario.duration_s", "duration_s", "float", 0.1, 3600, override="duration_s"),
     Key("scenario.seed", "seed", "int", 0, 2**31 - 1, override="seed"),
     Key("scenario.truth_state", "truth_state", "bool", override="truth_state"),
+    Key("scenario.aero", "aero", "bool", override="aero"),
     Key("initial.takeoff_alt_m", "takeoff_alt_m", "float", 1.0, 100.0, override="takeoff_alt_m"),
     Key("wind.N", "wind_N", "vec3", -WIND_MAX_M_S, WIND_MAX_M_S, override="wind.N",
         why="steady wind per axis, m/s"),
@@ -226,6 +227,8 @@ def _check_whole(src: str, scn: Scenario) -> Scenario:
         check_wind(scn.wind_N, scn.gust_std_m_s)
     except WindError as e:
         raise _fail(src, e.key, e.why) from None
+    if scn.gust_std_m_s > 0 and not scn.aero:
+        raise _fail(src, "wind.gust_std_m_s", "turbulence needs the plant aerodynamics (scenario.aero = true)")
     return scn
 
 

@@ -112,6 +112,7 @@ def test_rotor_thrust_follows_the_battery(plant):
     ('[wind]\ngust_std_m_s=6\n', "wind.gust_std_m_s"),
     ('[wind]\nN=[25,0,0]\n', "wind.N"),
     ('[wind]\nN=[0,0,3]\n', "wind.N"),
+    ('[wind]\ngust_std_m_s=1.5\n', "wind.gust_std_m_s"),  # turbulence without scenario.aero
 ])
 def test_unsupported_wind_is_refused_naming_key_and_file(tmp_path, body, key):
     p = tmp_path / "s.toml"
