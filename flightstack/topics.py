@@ -27,8 +27,9 @@ def _z(n: int):
 class SensorImu:
     timestamp_us: int
     timestamp_sample_us: int
-    accel_B: np.ndarray  # specific force, m/s^2
-    gyro_B: np.ndarray  # rad/s
+    accel_B: np.ndarray  # specific force, m/s^2: the mean over the sample interval
+    gyro_B: np.ndarray  # rad/s: the mean over the sample interval
+    accel_clipping: int = 0  # axes that hit the accelerometer's range in the interval: x 1, y 2, z 4
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,30 @@ class EstimatorStatus:
     accel_bias_B: np.ndarray = _z(3)
     rejected_count: int = 0  # measurements refused by gating or as non-finite
     gps_fix: int = 0
+
+
+def _nan(n: int):
+    return field(default_factory=lambda: np.full(n, np.nan))
+
+
+@dataclass(frozen=True)
+class EstimatorStates:
+    """The filter's states and error variances in PX4's estimator_states layout (24 slots,
+    NaN where this filter has no such state). states: 0-3 q_NB (w, x, y, z), 4-6 v_N m/s,
+    7-9 p_N m, 10-12 gyro bias rad/s (body), 13-15 accel bias m/s^2 (body), 16-23 unused
+    (PX4: earth and body magnetic field, wind). covariances: the error-state variance of the
+    same slot (0-2: attitude error as a NED rotation vector, rad^2; 3 unused). The baro
+    offset, which PX4 keeps apart (estimator_baro_bias), is baro_offset_m and its variance."""
+
+    timestamp_us: int
+    timestamp_sample_us: int
+    states: np.ndarray = _nan(24)
+    covariances: np.ndarray = _nan(24)
+    n_states: int = 16  # error states of this filter
+    baro_offset_m: float = 0.0
+    baro_offset_var_m2: float = float("nan")
+    at_rest: bool = False
+    zvu_count: int = 0  # zero-velocity updates fused so far
 
 
 # ---------------------------------------------------------------------------------------

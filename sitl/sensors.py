@@ -4,7 +4,11 @@ Each sensor samples the ground truth at its own rate (first sample at t = 0), ad
 noise (std per sample), a bias that performs a random walk (std growth per sqrt(s)), and
 delivers the sample `latency` later: `timestamp_sample_us` is the true sample time,
 `timestamp_us` the delivery time. The IMU sits at the base link origin (the plant's
-reference point), so it measures that point's acceleration. All randomness comes from the
+reference point), so it measures that point's acceleration. Like a real IMU (which samples
+at kHz behind an anti-alias filter and hands out delta velocities and angles), it reports
+the mean specific force and rate over its sample interval, integrated from every truth it
+is given, each clipped to the sensor's range: a 1 ms touchdown spike then counts for its
+true velocity change instead of being held for a whole IMU period or missed. All randomness comes from the
 Generator passed in and is drawn in a fixed order, so one seed gives identical samples.
 """
 from __future__ import annotations
@@ -38,6 +42,8 @@ class SensorConfig:
     accel_noise_m_s2: float = 0.03
     accel_bias_init_m_s2: float = 0.02
     accel_bias_rw_m_s2: float = 1e-4
+    accel_range_m_s2: float = 156.9  # +-16 g
+    gyro_range_rad_s: float = 34.9  # +-2000 deg/s
     # GPS
     gps_rate_hz: float = 10.0
     gps_latency_s: float = 0.1
@@ -96,6 +102,10 @@ class SensorSuite:
         self._mag_N = np.asarray(c.mag_field_N, dtype=float)
         self._g_N = np.array([0.0, 0.0, c.g])
         self._next_due = 0
+        self._imu_sum = [0.0] * 6  # integral of clipped specific force and rate since the last IMU sample
+        self._imu_sum_s = 0.0
+        self._imu_clip = 0
+        self._imu_last_us: int | None = None
         # Noise std vectors: IMU [accel white, gyro white, gyro walk, accel walk] (walk per
         # sqrt(s)); encoders [angles, rates].
         self._imu_sigma = s * np.array([c.accel_noise_m_s2] * 3 + [c.gyro_noise_rad_s] * 3
@@ -125,7 +135,9 @@ class SensorSuite:
 
     # ---- sampling -----------------------------------------------------------------------
     def sample(self, now_us: int, truth: GroundTruth) -> list:
-        """The samples delivered at now_us (taken from `truth`, the state at now_us)."""
+        """The samples delivered at now_us (taken from `truth`, the state at now_us; the
+        IMU integrates every truth it is given between its samples)."""
+        self._integrate_imu(now_us, truth)
         if now_us < self._next_due:
             return []
         nxt = self._next_us
@@ -135,6 +147,8 @@ class SensorSuite:
                     msg = self._measure(name, now_us, truth)
                     self._pending.append((now_us + self._latency_us[name], self._seq, msg))
                     self._seq += 1
+                elif name == "imu":
+                    self._imu_sum, self._imu_sum_s, self._imu_clip = [0.0] * 6, 0.0, 0
                 nxt[name] += self._period_us[name]
                 if nxt[name] <= now_us:
                     nxt[name] = now_us + self._period_us[name]
@@ -155,6 +169,44 @@ class SensorSuite:
         self._next_due = due
         return out
 
+    def _integrate_imu(self, now_us: int, t: GroundTruth) -> None:
+        """Add the interval since the previous truth: t.a_N and t.w_B hold over it (the
+        plant's a_N is its step's mean acceleration)."""
+        last = self._imu_last_us
+        self._imu_last_us = now_us
+        if last is None or now_us <= last:
+            return
+        dt = (now_us - last) * 1e-6
+        c = self.config
+        ax, ay, az = t.a_N.tolist()
+        f = _rotate_inv(t.q_NB.tolist(), (ax, ay, az - c.g))
+        fr, wr = c.accel_range_m_s2, c.gyro_range_rad_s
+        acc = self._imu_sum
+        for i, x in enumerate(f):
+            if not -fr <= x <= fr:
+                self._imu_clip |= 1 << i
+                x = fr if x > 0 else -fr
+            acc[i] += x * dt
+        for i, x in enumerate(t.w_B.tolist()):
+            acc[3 + i] += min(wr, max(-wr, x)) * dt
+        self._imu_sum_s += dt
+
+    def _imu_mean(self, t: GroundTruth) -> tuple[np.ndarray, np.ndarray, int]:
+        """(specific force, rate, clipping) over the interval; the truth itself when there
+        is no interval yet (the first sample)."""
+        c = self.config
+        if self._imu_sum_s > 0.0:
+            k = 1.0 / self._imu_sum_s
+            a, clip = np.array(self._imu_sum) * k, self._imu_clip
+        else:
+            ax, ay, az = t.a_N.tolist()
+            f = np.array(_rotate_inv(t.q_NB.tolist(), (ax, ay, az - c.g)))
+            clip = sum(1 << i for i in range(3) if abs(f[i]) > c.accel_range_m_s2)
+            a = np.concatenate((np.clip(f, -c.accel_range_m_s2, c.accel_range_m_s2),
+                                np.clip(t.w_B, -c.gyro_range_rad_s, c.gyro_range_rad_s)))
+        self._imu_sum, self._imu_sum_s, self._imu_clip = [0.0] * 6, 0.0, 0
+        return a[0:3], a[3:6], clip
+
     def _walk(self, name: str, now_us: int) -> float:
         """sqrt(dt) since this sensor's last sample, for its bias random walk."""
         last = self._last_us[name]
@@ -169,11 +221,10 @@ class SensorSuite:
             if sq:
                 self.gyro_bias_B += n[6:9] * sq
                 self.accel_bias_B += n[9:12] * sq
-            ax, ay, az = t.a_N.tolist()
-            accel = np.array(_rotate_inv(t.q_NB.tolist(), (ax, ay, az - c.g)))
+            accel, gyro, clip = self._imu_mean(t)
             accel += self.accel_bias_B
             accel += n[0:3]
-            return SensorImu(now_us, now_us, accel, t.w_B + self.gyro_bias_B + n[3:6])
+            return SensorImu(now_us, now_us, accel, gyro + self.gyro_bias_B + n[3:6], clip)
         if name == "encoders":
             x = np.concatenate((t.phi, t.psi, t.phi_rate, t.psi_rate))
             x += r.standard_normal(16) * self._enc_sigma

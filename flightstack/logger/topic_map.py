@@ -106,6 +106,13 @@ TOPICS: tuple[LoggedTopic, ...] = (
                     m.converged, m.attitude_valid, m.velocity_valid, m.position_valid, m.height_valid)),
     L(t.EstimatorStatus, "estimator_sensor_bias", "float[3] gyro_bias;float[3] accel_bias",
       lambda m, c: (*m.gyro_bias_B.tolist(), *m.accel_bias_B.tolist())),
+    # states and error variances (slot layout in topics.EstimatorStates), the baro offset as
+    # PX4's estimator_baro_bias
+    L(t.EstimatorStates, "estimator_states",
+      "uint64_t timestamp_sample;float[24] states;uint8_t n_states;float[24] covariances",
+      lambda m, c: (m.timestamp_sample_us, *m.states.tolist(), m.n_states, *m.covariances.tolist())),
+    L(t.EstimatorStates, "estimator_baro_bias", "uint64_t timestamp_sample;float bias;float bias_var",
+      lambda m, c: (m.timestamp_sample_us, m.baro_offset_m, m.baro_offset_var_m2)),
     # sensors
     L(t.SensorImu, "sensor_combined",
       "float[3] gyro_rad;int32_t accelerometer_timestamp_relative;float[3] accelerometer_m_s2",

@@ -1,7 +1,7 @@
 """The estimator around the EKF: sample checks, ground alignment, fusion logic, health.
 
     est = Estimator(EstimatorConfig(), LocalProjection())
-    state, status = est.step(now_us, samples)   # samples: Sensor*/JointEncoders topics
+    state, status = est.step(now_us, samples)   # samples: Sensor*/JointEncoders/VehicleLandDetected
 
 `process(samples)` runs the filter only (the benchmarked part); `outputs(now_us)` builds the
 topics. `state` is None until ground alignment is done. Samples are handled in sample-time
@@ -10,68 +10,18 @@ order; a measurement is fused against the buffered state at its sample time.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
 
 import numpy as np
 
+from flightstack.lib.ekf.at_rest import HOLD_AFTER_US, AtRest
+from flightstack.lib.ekf.config import EstimatorConfig
 from flightstack.lib.ekf.filter import (GRAVITY, IBA, IBG, IBH, IP, ITH, IV, N_STATES, EkfNoise,
                                         InertialEkf)
+from flightstack.lib.ekf.states import estimator_states
 from flightstack.lib.geo import LocalProjection
 from flightstack.lib.rotation import euler_to_quat, quat_to_dcm, wrap_pi
-from flightstack.topics import (EstimatorStatus, JointEncoders, SensorBaro, SensorGps, SensorImu,
-                                SensorMag, VehicleState)
-
-
-@dataclass(frozen=True)
-class EstimatorConfig:
-    """Every tunable of the estimator, named after its parameter (see modules/estimator/params.py)."""
-
-    gyr_noise: float = 0.003
-    acc_noise: float = 0.03
-    gyr_b_noise: float = 0.0002
-    acc_b_noise: float = 0.002
-    abl_lim: float = 0.4
-    abias_init: float = 0.02
-    gps_p_noise: float = 0.05
-    gps_v_noise: float = 0.03
-    baro_noise: float = 0.05
-    mag_noise: float = 0.002
-    mag_decl_deg: float = 4.09
-    gps_p_gate: float = 5.0
-    gps_v_gate: float = 5.0
-    baro_gate: float = 5.0
-    hdg_gate: float = 3.0
-    gps_delay_ms: float = 0.0
-    baro_delay_ms: float = 0.0
-    mag_delay_ms: float = 0.0
-    req_eph: float = 3.0
-    req_epv: float = 5.0
-    req_nsats: int = 6
-    eph_max: float = 0.5
-    evh_max: float = 1.0
-    epv_max: float = 2.0
-    gps_reset_s: float = 3.0
-
-    PARAM_NAMES = {
-        "gyr_noise": "EKF2_GYR_NOISE", "acc_noise": "EKF2_ACC_NOISE", "gyr_b_noise": "EKF2_GYR_B_NOISE",
-        "acc_b_noise": "EKF2_ACC_B_NOISE", "abl_lim": "EKF2_ABL_LIM",
-        "abias_init": "EKF2_ABIAS_INIT", "gps_p_noise": "EKF2_GPS_P_NOISE", "gps_v_noise": "EKF2_GPS_V_NOISE",
-        "baro_noise": "EKF2_BARO_NOISE", "mag_noise": "EKF2_MAG_NOISE", "mag_decl_deg": "EKF2_MAG_DECL",
-        "gps_p_gate": "EKF2_GPS_P_GATE", "gps_v_gate": "EKF2_GPS_V_GATE", "baro_gate": "EKF2_BARO_GATE",
-        "hdg_gate": "EKF2_HDG_GATE", "gps_delay_ms": "EKF2_GPS_DELAY", "baro_delay_ms": "EKF2_BARO_DELAY",
-        "mag_delay_ms": "EKF2_MAG_DELAY", "req_eph": "EKF2_REQ_EPH", "req_epv": "EKF2_REQ_EPV",
-        "req_nsats": "EKF2_REQ_NSATS", "eph_max": "M4_EKF_EPH_MAX", "evh_max": "M4_EKF_EVH_MAX",
-        "epv_max": "M4_EKF_EPV_MAX", "gps_reset_s": "M4_EKF_GPS_RST",
-    }
-
-    @classmethod
-    def from_params(cls, store) -> "EstimatorConfig":
-        return cls(**{f.name: store.get(cls.PARAM_NAMES[f.name]) for f in fields(cls)})
-
-    def noise(self) -> EkfNoise:
-        return EkfNoise(gyro_noise=self.gyr_noise, accel_noise=self.acc_noise,
-                        gyro_bias_noise=self.gyr_b_noise, accel_bias_noise=self.acc_b_noise,
-                        accel_bias_limit=self.abl_lim)
+from flightstack.topics import (EstimatorStates, EstimatorStatus, JointEncoders, SensorBaro, SensorGps,
+                                SensorImu, SensorMag, VehicleLandDetected, VehicleState)
 
 
 # Plausibility limits: a sample outside them is treated like a non-finite one.
@@ -105,6 +55,7 @@ class Estimator:
         self.converged_since_us = None
         self._pos_ok = self._vel_ok = False
         self.joints: JointEncoders | None = None
+        self.rest = AtRest()
         self.last_imu_us = None
         self.counts = {"nonfinite": 0, "stale": 0, "gps_pos": 0, "gps_hgt": 0, "gps_vel": 0,
                        "baro": 0, "mag": 0, "gps_quality": 0}
@@ -146,6 +97,8 @@ class Estimator:
                 self._on_mag(s)
             elif t is JointEncoders:
                 self._on_joints(s)
+            elif t is VehicleLandDetected:
+                self.rest.on_land(s.landed)
 
     # ---- IMU ---------------------------------------------------------------------------------
     def _on_imu(self, s: SensorImu) -> None:
@@ -166,11 +119,15 @@ class Estimator:
             self._align_imu(t, (ax, ay, az), (wx, wy, wz))
             return
         ekf = self.ekf
-        ekf.predict(t, (ax, ay, az), (wx, wy, wz))
+        ekf.predict(t, (ax, ay, az), (wx, wy, wz), s.accel_clipping)
         if not math.isfinite(sum(ekf.p) + sum(ekf.v) + sum(ekf.q)):
             # cannot happen from checked input; if it ever does, never publish it: start over
             self.counts["nonfinite"] += 1
             self._realign()
+            return
+        if self.rest.on_imu(t, (ax, ay, az), ekf.w_B):
+            no_gps_pos = not self.gps_aiding or t - self.last_gps_hpos_fused_us > HOLD_AFTER_US
+            self.rest.fuse(ekf, t, self.cfg.zvu_noise ** 2, hold=no_gps_pos)
 
     # ---- ground alignment --------------------------------------------------------------------
     def _align_reset(self, t_us: int) -> None:
@@ -332,6 +289,7 @@ class Estimator:
         reset_us = cfg.gps_reset_s * 1e6
         if not ok_pos and ts - self.last_gps_hpos_fused_us > reset_us:
             ekf.reset_position(z_p + (np.array(ekf.p) - p_s), eph ** 2, idx=(0, 1))
+            self.rest.forget_hold()
             self.resets["gps_pos"] += 1
             self.last_gps_hpos_fused_us = ts
         if not ok_vel and ts - self.last_gps_vel_fused_us > reset_us:
@@ -387,12 +345,15 @@ class Estimator:
         y = wrap_pi(self._decl - math.atan2(m_N[1], m_N[0]))
         # y is the azimuth error of the field seen through the estimated attitude; with the
         # NED attitude error it depends on tilt too, by the field's dip (tan I ~ 2 here). H
-        # says so, but the update is heading-only: tilt gets no correction from the field.
+        # says so, but the update is heading-only: tilt gets no correction from the field,
+        # and neither does the accelerometer bias, which in level flight is the same error
+        # as a tilt (g x tilt = -R b_a): corrected through that correlation, the field's
+        # tilt information would reach the attitude anyway, by way of the bias.
         h2 = h * h
         Hm = self._H_mag
         Hm[ITH:ITH + 3] = (-m_N[0] * m_N[2] / h2, -m_N[1] * m_N[2] / h2, 1.0)
         ok, ratio = self.ekf.fuse_scalar(ts, y, Hm, (self.cfg.mag_noise / h) ** 2, self.cfg.hdg_gate,
-                                         frozen=_TILT)
+                                         frozen=_MAG_FROZEN)
         self._set_ratio("mag", ratio, ts)
         if not ok:
             self.counts["mag"] += 1
@@ -412,6 +373,12 @@ class Estimator:
         self.ratio_lp[key] += a * (min(r, 10.0) - self.ratio_lp[key])
 
     # ---- outputs -----------------------------------------------------------------------------
+    def states(self, now_us: int) -> EstimatorStates | None:
+        """The filter's states and variances (PX4 estimator_states); None before alignment."""
+        if not self.aligned:
+            return None
+        return estimator_states(self.ekf, now_us, self.rest.at_rest, self.rest.zvu_fused)
+
     def stds(self) -> tuple[float, float, float, float, float]:
         """(horizontal position, vertical position, velocity, tilt, yaw) 1-sigma."""
         P = self.ekf.P
@@ -467,14 +434,15 @@ class Estimator:
         return state, status
 
 
-_TILT = slice(ITH, ITH + 2)
+_MAG_FROZEN = np.r_[ITH:ITH + 2, IBA:IBA + 3]  # tilt and accelerometer bias
 _H_BARO = np.zeros(N_STATES)  # baro height = -p_z + offset
 _H_BARO[IP + 2], _H_BARO[IBH] = -1.0, 1.0
 
 
 def _order(s) -> tuple[int, int]:
     # IMU first at equal sample times, so a measurement sees the state at its own time
-    return (s.timestamp_sample_us, 0 if type(s) is SensorImu else 1)
+    t = type(s)
+    return (s.timestamp_us if t is VehicleLandDetected else s.timestamp_sample_us, 0 if t is SensorImu else 1)
 
 
 def _rotate(q, v) -> tuple[float, float, float]:

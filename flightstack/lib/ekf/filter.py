@@ -43,6 +43,10 @@ class EkfNoise:
     baro_offset_noise: float = 0.08  # m/s (a 0.005 m/sqrt(s) walk at 250 Hz)
     gyro_bias_limit: float = 0.3  # rad/s
     accel_bias_limit: float = 0.4  # m/s^2
+    # A clipped accelerometer axis lost an unknown part of its interval's velocity change:
+    # that axis gets this much more process noise for the sample (a 1 ms spike past a 16 g
+    # range loses up to ~0.1 m/s).
+    clip_accel_noise: float = 25.0  # m/s^2
     imu_dt_nominal: float = 0.004  # s
 
 
@@ -126,8 +130,9 @@ class InertialEkf:
         return self.kf.P
 
     # ---- prediction -------------------------------------------------------------------------
-    def predict(self, t_us: int, accel_B, gyro_B) -> None:
-        """Propagate the nominal state and the error covariance to t_us with one IMU sample."""
+    def predict(self, t_us: int, accel_B, gyro_B, clipping: int = 0) -> None:
+        """Propagate the nominal state and the error covariance to t_us with one IMU sample
+        (clipping: the accelerometer axes that hit their range, x 1, y 2, z 4)."""
         dt = (t_us - self.t_us) * 1e-6
         self.t_us = t_us
         if dt <= 0.0:
@@ -187,6 +192,13 @@ class InertialEkf:
             kf.P = F @ kf.P @ F.T + self._Q0
         else:
             kf.P = F @ kf.P @ F.T + self._Q0 * (dt / self._dt0) ** 2
+        if clipping:
+            R = ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22))
+            q = (self.noise.clip_accel_noise * dt) ** 2
+            for i in range(3):
+                if clipping >> i & 1:
+                    c = np.array((R[0][i], R[1][i], R[2][i]))  # the body axis in NED
+                    kf.P[IV:IV + 3, IV:IV + 3] += q * np.outer(c, c)
         self._n_predict += 1
         if self._n_predict % 50 == 0:
             self.condition()

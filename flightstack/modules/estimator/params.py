@@ -37,4 +37,5 @@ PARAMS = [
     Param("M4_EKF_EVH_MAX", FLOAT, 1.0, 0.05, 100.0, "m/s", "velocity_valid drops when the velocity std exceeds this"),
     Param("M4_EKF_EPV_MAX", FLOAT, 2.0, 0.1, 100.0, "m", "height_valid drops when the vertical position std exceeds this"),
     Param("M4_EKF_GPS_RST", FLOAT, 3.0, 0.5, 60.0, "s", "Reset position/velocity to GPS after this long of continuous GPS rejection"),
+    Param("M4_EKF_ZVU_NOISE", FLOAT, 0.05, 0.005, 1.0, "m/s", "Zero-velocity observation noise while landed and at rest"),
 ]
