@@ -57,6 +57,7 @@ class Estimator:
         self.joints: JointEncoders | None = None
         self.rest = AtRest()
         self.last_imu_us = None
+        self.last_clip_us = -10**18  # IMU sample time of the last clipped accelerometer sample
         self.counts = {"nonfinite": 0, "stale": 0, "gps_pos": 0, "gps_hgt": 0, "gps_vel": 0,
                        "baro": 0, "mag": 0, "gps_quality": 0}
         self.resets = {"gps_pos": 0, "gps_vel": 0}
@@ -120,6 +121,8 @@ class Estimator:
             return
         ekf = self.ekf
         ekf.predict(t, (ax, ay, az), (wx, wy, wz), s.accel_clipping)
+        if s.accel_clipping:
+            self.last_clip_us = t
         if not math.isfinite(sum(ekf.p) + sum(ekf.v) + sum(ekf.q)):
             # cannot happen from checked input; if it ever does, never publish it: start over
             self.counts["nonfinite"] += 1
@@ -253,6 +256,10 @@ class Estimator:
             self.counts["stale"] += 1
             return
         p_s, v_s, _ = st
+        if ts < self.last_clip_us:
+            # taken before a clipping: it knows nothing of the velocity change lost there, and
+            # fused with today's covariance it would cancel the uncertainty the clipping added
+            return
         if not self.gps_aiding:  # first GPS (or after a realign without one): jump to it
             ekf.reset_position(z_p + (np.array(ekf.p) - p_s), eph ** 2, idx=(0, 1))
             ekf.reset_velocity(z_v + (np.array(ekf.v) - v_s), cfg.gps_v_noise ** 2 * np.ones(3))

@@ -43,10 +43,11 @@ class EkfNoise:
     baro_offset_noise: float = 0.08  # m/s (a 0.005 m/sqrt(s) walk at 250 Hz)
     gyro_bias_limit: float = 0.3  # rad/s
     accel_bias_limit: float = 0.4  # m/s^2
-    # A clipped accelerometer axis lost an unknown part of its interval's velocity change:
-    # that axis gets this much more process noise for the sample (a 1 ms spike past a 16 g
-    # range loses up to ~0.1 m/s).
-    clip_accel_noise: float = 25.0  # m/s^2
+    # A clipped accelerometer axis says only that |f| passed the range: the velocity change
+    # it lost is unknown, so that axis gets a range's worth of specific force (16 g) as
+    # process noise for the sample. The next GPS velocity then corrects it (instead of being
+    # refused by a filter that thinks it knows its velocity).
+    clip_accel_noise: float = 157.0  # m/s^2
     imu_dt_nominal: float = 0.004  # s
 
 

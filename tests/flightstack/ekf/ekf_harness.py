@@ -36,19 +36,25 @@ class Run:
 
 
 def fly(motion, seed: int = 0, config: EstimatorConfig = EstimatorConfig(), events=None,
-        corrupt=None, duration_s: float | None = None, sensor_config: SensorConfig = SensorConfig()) -> Run:
-    """events(now_us, suite): fault injection hook; corrupt(samples) -> samples: bad-input hook."""
+        corrupt=None, duration_s: float | None = None, sensor_config: SensorConfig = SensorConfig(),
+        tick_us: int = TICK_US, inputs=None) -> Run:
+    """events(now_us, suite): fault injection hook; corrupt(samples) -> samples: bad-input hook;
+    inputs(now_us, last_state) -> more messages for the estimator (as other modules publish
+    them); tick_us: how often truth is sampled (1000 = the plant's rate, so the IMU integrates)."""
     suite = SensorSuite(sensor_config, np.random.default_rng(seed), PROJ)
     est = Estimator(config, PROJ)
     t, pe, ve, ae, pest, status, truth = [], [], [], [], [], [], []
     end_us = int((duration_s or motion.duration_s) * 1e6)
-    for now in range(0, end_us, TICK_US):
+    state = None
+    for now in range(0, end_us, tick_us):
         if events:
             events(now, suite)
         tr = motion.truth(now)
         samples = suite.sample(now, tr)
         if corrupt:
             samples = corrupt(samples)
+        if inputs:
+            samples = samples + list(inputs(now, state))
         state, st = est.step(now, samples)
         if state is None:
             continue
