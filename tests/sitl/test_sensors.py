@@ -128,3 +128,22 @@ def test_same_seed_identical_samples():
     a, b, c = go(9), go(9), go(10)
     assert all(np.array_equal(x, y) for x, y in zip(a, b)) and len(a) == len(b)
     assert not all(np.array_equal(x, y) for x, y in zip(a, c))
+
+
+def test_imu_reports_the_mean_over_its_interval_and_clips_at_its_range():
+    """A 1 ms spike between IMU samples counts for its velocity change (a point sample would
+    miss it or hold it for the whole period); past the range it is clipped and flagged."""
+    cfg = SensorConfig(scale=0.0)  # ideal: the arithmetic shows
+    suite = SensorSuite(cfg, np.random.default_rng(0), PROJ)
+
+    def spike(a_up, at_us):
+        return lambda now: truth(now, a_N=(0.0, 0.0, -a_up if now == at_us else 0.0))
+    imu = of(run(suite, 0.012, spike(100.0, 5000)), SensorImu)  # samples at 0, 4, 8 ms
+    assert [m.timestamp_sample_us for m in imu] == [0, 4000, 8000]
+    assert imu[2].accel_B[2] == pytest.approx(-cfg.g - 100.0 / 4)  # the mean over (4, 8] ms
+    assert (imu[2].accel_B[2] + cfg.g) * 0.004 == pytest.approx(-0.1)  # = the spike's dv
+    assert imu[1].accel_B[2] == pytest.approx(-cfg.g) and imu[2].accel_clipping == 0
+    suite = SensorSuite(cfg, np.random.default_rng(0), PROJ)
+    imu = of(run(suite, 0.012, spike(500.0, 5000)), SensorImu)
+    assert imu[2].accel_clipping == 4 and imu[1].accel_clipping == 0  # z only
+    assert imu[2].accel_B[2] == pytest.approx((-cfg.accel_range_m_s2 - 3 * cfg.g) / 4)
