@@ -3,6 +3,7 @@
 Each scenario's own pass criteria (missions/scenarios/*.toml) are the thesis goals we must
 beat; the test asserts them and a few headline numbers directly.
 """
+import numpy as np
 import pytest
 
 from sitl.scenarios.runner import run_scenario
@@ -14,6 +15,22 @@ def _fly(name, tmp_path=None, **over):
     scn = apply_overrides(load(name), over) if over else load(name)
     m = run_scenario(scn, out_dir=str(tmp_path) if tmp_path else None)
     return m
+
+
+def _airborne_tilt_error_rms_deg(ulg):
+    """Angle between the estimated and the true body z axis, RMS over the flight (while the
+    land detector says airborne), from the run's ULog."""
+    from flightstack.lib.rotation import quat_to_dcm
+    from flightstack.logger.reader import read_ulog
+    r = read_ulog(str(ulg))
+    est, gt, ld = (r.dataset(n) for n in ("vehicle_attitude", "vehicle_attitude_groundtruth", "vehicle_land_detected"))
+    i = np.searchsorted(gt["timestamp"], est["timestamp"]).clip(0, len(gt["timestamp"]) - 1)
+    k = np.searchsorted(ld["timestamp"], est["timestamp"], side="right") - 1
+    air = (k >= 0) & ~ld["landed"][k.clip(0)].astype(bool)
+    q_e = np.stack([est[f"q[{j}]"] for j in range(4)], 1)[air]
+    q_t = np.stack([gt[f"q[{j}]"] for j in range(4)], 1)[i[air]]
+    cos = [quat_to_dcm(a)[:, 2] @ quat_to_dcm(b)[:, 2] for a, b in zip(q_e, q_t)]
+    return float(np.sqrt(np.mean(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) ** 2)))
 
 
 def test_stage2_hover_rides_through_complete_loss_of_rotor_4(tmp_path):
@@ -40,6 +57,9 @@ def test_stage2_waypoints_reaches_every_waypoint_lands_and_replays_bit_for_bit(t
     assert m["passed"], m["failures"]
     assert max(m["waypoint_errors_m"]) <= 0.5
     assert m["landed"] and m["final_pos_err_m"] <= 0.5
+    # the estimate stays put through the touchdown; tilt is not confused with accel bias
+    assert m["estimator"]["pos_rms_m"] <= 0.10
+    assert _airborne_tilt_error_rms_deg(run / "flight.ulg") <= 0.3
     # m4 replay: the journalled inputs re-injected at the same simulated time fly the same
     # flight to the last bit.
     from sitl.replay import replay_folder
@@ -53,6 +73,7 @@ def test_stage1_sagittal_only_survives_with_yaw_spinning(name):
     m = _fly(name)
     assert m["passed"], m["failures"]
     assert m["max_tilt_after_fault_deg"] <= 20.0
+    assert m["estimator"]["pos_rms_m"] <= 0.10  # stage1-waypoints lands: the estimate stays put
 
 
 @pytest.mark.parametrize("name", ["agile-30", "agile-60", "agile-90", "agile-120"])
