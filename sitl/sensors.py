@@ -171,7 +171,7 @@ class SensorSuite:
 
     def _integrate_imu(self, now_us: int, t: GroundTruth) -> None:
         """Add the interval since the previous truth: t.a_N and t.w_B hold over it (the
-        plant's a_N is its step's mean acceleration)."""
+        plant's a_N is its step's mean acceleration). Runs at the plant rate: plain floats."""
         last = self._imu_last_us
         self._imu_last_us = now_us
         if last is None or now_us <= last:
@@ -179,16 +179,23 @@ class SensorSuite:
         dt = (now_us - last) * 1e-6
         c = self.config
         ax, ay, az = t.a_N.tolist()
-        f = _rotate_inv(t.q_NB.tolist(), (ax, ay, az - c.g))
+        fx, fy, fz = _rotate_inv(t.q_NB.tolist(), (ax, ay, az - c.g))
+        wx, wy, wz = t.w_B.tolist()
         fr, wr = c.accel_range_m_s2, c.gyro_range_rad_s
+        if not (-fr <= fx <= fr and -fr <= fy <= fr and -fr <= fz <= fr):
+            for i, x in enumerate((fx, fy, fz)):
+                if not -fr <= x <= fr:
+                    self._imu_clip |= 1 << i
+            fx, fy, fz = (min(fr, max(-fr, x)) for x in (fx, fy, fz))
+        if not (-wr <= wx <= wr and -wr <= wy <= wr and -wr <= wz <= wr):
+            wx, wy, wz = (min(wr, max(-wr, x)) for x in (wx, wy, wz))
         acc = self._imu_sum
-        for i, x in enumerate(f):
-            if not -fr <= x <= fr:
-                self._imu_clip |= 1 << i
-                x = fr if x > 0 else -fr
-            acc[i] += x * dt
-        for i, x in enumerate(t.w_B.tolist()):
-            acc[3 + i] += min(wr, max(-wr, x)) * dt
+        acc[0] += fx * dt
+        acc[1] += fy * dt
+        acc[2] += fz * dt
+        acc[3] += wx * dt
+        acc[4] += wy * dt
+        acc[5] += wz * dt
         self._imu_sum_s += dt
 
     def _imu_mean(self, t: GroundTruth) -> tuple[np.ndarray, np.ndarray, int]:
