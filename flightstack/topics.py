@@ -137,7 +137,8 @@ class EstimatorStates:
     n_states: int = 16  # error states of this filter
     baro_offset_m: float = 0.0
     baro_offset_var_m2: float = float("nan")
-    at_rest: bool = False
+    in_air: bool = True  # as the land detector last said
+    at_rest: bool = False  # landed and still: zero velocity is being fused
     zvu_count: int = 0  # zero-velocity updates fused so far
 
 

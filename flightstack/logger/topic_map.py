@@ -113,6 +113,8 @@ TOPICS: tuple[LoggedTopic, ...] = (
       lambda m, c: (m.timestamp_sample_us, *m.states.tolist(), m.n_states, *m.covariances.tolist())),
     L(t.EstimatorStates, "estimator_baro_bias", "uint64_t timestamp_sample;float bias;float bias_var",
       lambda m, c: (m.timestamp_sample_us, m.baro_offset_m, m.baro_offset_var_m2)),
+    L(t.EstimatorStates, "estimator_status_flags", "bool cs_in_air;bool cs_vehicle_at_rest",
+      lambda m, c: (m.in_air, m.at_rest)),
     # sensors
     L(t.SensorImu, "sensor_combined",
       "float[3] gyro_rad;int32_t accelerometer_timestamp_relative;float[3] accelerometer_m_s2",

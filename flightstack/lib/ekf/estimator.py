@@ -289,7 +289,7 @@ class Estimator(GroundAlignment):
         """The filter's states and variances (PX4 estimator_states); None before alignment."""
         if not self.aligned:
             return None
-        return estimator_states(self.ekf, now_us, self.rest.at_rest, self.rest.zvu_fused)
+        return estimator_states(self.ekf, now_us, not self.rest.landed, self.rest.at_rest, self.rest.zvu_fused)
 
     def stds(self) -> tuple[float, float, float, float, float]:
         """(horizontal position, vertical position, velocity, tilt, yaw) 1-sigma."""

@@ -14,7 +14,8 @@ _SLOT = np.array([s for s, _ in _VAR_SLOTS])
 _IDX = np.array([i for _, i in _VAR_SLOTS])
 
 
-def estimator_states(ekf: InertialEkf, now_us: int, at_rest: bool = False, zvu_count: int = 0) -> EstimatorStates:
+def estimator_states(ekf: InertialEkf, now_us: int, in_air: bool = True, at_rest: bool = False,
+                     zvu_count: int = 0) -> EstimatorStates:
     x = np.full(24, np.nan)
     x[0:4] = ekf.q
     x[4:7] = ekf.v
@@ -25,5 +26,5 @@ def estimator_states(ekf: InertialEkf, now_us: int, at_rest: bool = False, zvu_c
     c = np.full(24, np.nan)
     c[_SLOT] = d[_IDX]
     return EstimatorStates(timestamp_us=now_us, timestamp_sample_us=ekf.t_us, states=x, covariances=c,
-                           baro_offset_m=ekf.bh, baro_offset_var_m2=float(d[IBH]), at_rest=at_rest,
+                           baro_offset_m=ekf.bh, baro_offset_var_m2=float(d[IBH]), in_air=in_air, at_rest=at_rest,
                            zvu_count=zvu_count)

@@ -73,7 +73,7 @@ def test_module_wires_sensors_to_vehicle_state_and_status():
     assert np.isnan(x.states[16:]).all() and np.isnan(x.covariances[[3, *range(16, 24)]]).all()
     assert x.baro_offset_m == ekf.bh and x.baro_offset_var_m2 == P[15] and x.n_states == 16
     # nobody said "landed" (no land detector here): no zero-velocity fusion in the air
-    assert not x.at_rest and x.zvu_count == 0
+    assert x.in_air and not x.at_rest and x.zvu_count == 0
 
     # parameters reach the filter on the next update
     params.set("M4_EKF_EPH_MAX", 0.1)

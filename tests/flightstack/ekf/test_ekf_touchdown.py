@@ -86,6 +86,8 @@ def test_touchdown_spike_keeps_gps_accepted_and_the_estimate_holds_on_the_ground
     assert np.abs(run.p_err[ground, 2]).max() < 0.08
     # landed (from the land detector) and still: zero velocity fused at 5 Hz
     assert run.est.rest.at_rest
+    flags = run.est.states(int(TouchdownMotion.duration_s * 1e6))
+    assert not flags.in_air and flags.at_rest and flags.zvu_count == run.est.rest.zvu_fused
     assert run.est.rest.zvu_fused >= 5 * (TouchdownMotion.duration_s - T_TD - 3.0)
     assert np.linalg.norm(run.v_err[-1]) < 0.02
 
