@@ -43,11 +43,11 @@ class EkfNoise:
     baro_offset_noise: float = 0.08  # m/s (a 0.005 m/sqrt(s) walk at 250 Hz)
     gyro_bias_limit: float = 0.3  # rad/s
     accel_bias_limit: float = 0.4  # m/s^2
-    # A clipped accelerometer axis says only that |f| passed the range: the velocity change
-    # it lost is unknown, so that axis gets a range's worth of specific force (16 g) as
-    # process noise for the sample. The next GPS velocity then corrects it (instead of being
-    # refused by a filter that thinks it knows its velocity).
-    clip_accel_noise: float = 157.0  # m/s^2
+    # A clipped accelerometer axis lost an unknown part of its interval's velocity change:
+    # it gets this much process noise for the sample (0.2 m/s at 250 Hz; a rigid 0.7 m/s
+    # touchdown loses ~0.5 m/s in one sample past 16 g). Enough for the next GPS velocity to
+    # be accepted, not so much that baro noise is read as velocity in the meantime.
+    clip_accel_noise: float = 50.0  # m/s^2
     imu_dt_nominal: float = 0.004  # s
 
 
