@@ -1,7 +1,7 @@
 """The estimator around the EKF: sample checks, ground alignment, fusion logic, health.
 
     est = Estimator(EstimatorConfig(), LocalProjection())
-    state, status = est.step(now_us, samples)   # samples: Sensor*/JointEncoders topics
+    state, status = est.step(now_us, samples)   # samples: Sensor*/JointEncoders/VehicleLandDetected
 
 `process(samples)` runs the filter only (the benchmarked part); `outputs(now_us)` builds the
 topics. `state` is None until ground alignment is done. Samples are handled in sample-time
@@ -10,75 +10,24 @@ order; a measurement is fused against the buffered state at its sample time.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
 
 import numpy as np
 
-from flightstack.lib.ekf.filter import (GRAVITY, IBA, IBG, IBH, IP, ITH, IV, N_STATES, EkfNoise,
-                                        InertialEkf)
+from flightstack.lib.ekf.align import GroundAlignment
+from flightstack.lib.ekf.at_rest import HOLD_AFTER_US, AtRest
+from flightstack.lib.ekf.config import EstimatorConfig
+from flightstack.lib.ekf.filter import IBA, IBH, IP, ITH, IV, N_STATES, InertialEkf
+from flightstack.lib.ekf.states import estimator_states
 from flightstack.lib.geo import LocalProjection
-from flightstack.lib.rotation import euler_to_quat, quat_to_dcm, wrap_pi
-from flightstack.topics import (EstimatorStatus, JointEncoders, SensorBaro, SensorGps, SensorImu,
-                                SensorMag, VehicleState)
-
-
-@dataclass(frozen=True)
-class EstimatorConfig:
-    """Every tunable of the estimator, named after its parameter (see modules/estimator/params.py)."""
-
-    gyr_noise: float = 0.003
-    acc_noise: float = 0.03
-    gyr_b_noise: float = 0.0002
-    acc_b_noise: float = 0.002
-    abl_lim: float = 0.4
-    abias_init: float = 0.02
-    gps_p_noise: float = 0.05
-    gps_v_noise: float = 0.03
-    baro_noise: float = 0.05
-    mag_noise: float = 0.002
-    mag_decl_deg: float = 4.09
-    gps_p_gate: float = 5.0
-    gps_v_gate: float = 5.0
-    baro_gate: float = 5.0
-    hdg_gate: float = 3.0
-    gps_delay_ms: float = 0.0
-    baro_delay_ms: float = 0.0
-    mag_delay_ms: float = 0.0
-    req_eph: float = 3.0
-    req_epv: float = 5.0
-    req_nsats: int = 6
-    eph_max: float = 0.5
-    evh_max: float = 1.0
-    epv_max: float = 2.0
-    gps_reset_s: float = 3.0
-
-    PARAM_NAMES = {
-        "gyr_noise": "EKF2_GYR_NOISE", "acc_noise": "EKF2_ACC_NOISE", "gyr_b_noise": "EKF2_GYR_B_NOISE",
-        "acc_b_noise": "EKF2_ACC_B_NOISE", "abl_lim": "EKF2_ABL_LIM",
-        "abias_init": "EKF2_ABIAS_INIT", "gps_p_noise": "EKF2_GPS_P_NOISE", "gps_v_noise": "EKF2_GPS_V_NOISE",
-        "baro_noise": "EKF2_BARO_NOISE", "mag_noise": "EKF2_MAG_NOISE", "mag_decl_deg": "EKF2_MAG_DECL",
-        "gps_p_gate": "EKF2_GPS_P_GATE", "gps_v_gate": "EKF2_GPS_V_GATE", "baro_gate": "EKF2_BARO_GATE",
-        "hdg_gate": "EKF2_HDG_GATE", "gps_delay_ms": "EKF2_GPS_DELAY", "baro_delay_ms": "EKF2_BARO_DELAY",
-        "mag_delay_ms": "EKF2_MAG_DELAY", "req_eph": "EKF2_REQ_EPH", "req_epv": "EKF2_REQ_EPV",
-        "req_nsats": "EKF2_REQ_NSATS", "eph_max": "M4_EKF_EPH_MAX", "evh_max": "M4_EKF_EVH_MAX",
-        "epv_max": "M4_EKF_EPV_MAX", "gps_reset_s": "M4_EKF_GPS_RST",
-    }
-
-    @classmethod
-    def from_params(cls, store) -> "EstimatorConfig":
-        return cls(**{f.name: store.get(cls.PARAM_NAMES[f.name]) for f in fields(cls)})
-
-    def noise(self) -> EkfNoise:
-        return EkfNoise(gyro_noise=self.gyr_noise, accel_noise=self.acc_noise,
-                        gyro_bias_noise=self.gyr_b_noise, accel_bias_noise=self.acc_b_noise,
-                        accel_bias_limit=self.abl_lim)
+from flightstack.lib.rotation import wrap_pi
+from flightstack.topics import (EstimatorStates, EstimatorStatus, JointEncoders, SensorBaro, SensorGps,
+                                SensorImu, SensorMag, VehicleLandDetected, VehicleState)
 
 
 # Plausibility limits: a sample outside them is treated like a non-finite one.
 ACCEL_MAX = 300.0  # m/s^2 (about 30 g)
 GYRO_MAX = 40.0  # rad/s (about 2300 deg/s)
 MAG_MAX = 4.0  # gauss
-ALIGN_TIME_US = 1_000_000
 GPS_TIMEOUT_US = 1_000_000
 IMU_TIMEOUT_US = 100_000
 CONVERGE_HOLD_US = 1_000_000
@@ -88,7 +37,7 @@ TEST_RATIO_TAU_S = 1.0
 TEST_RATIO_CONVERGED = 0.5
 
 
-class Estimator:
+class Estimator(GroundAlignment):
     def __init__(self, config: EstimatorConfig = EstimatorConfig(), projection: LocalProjection = LocalProjection()):
         self.projection = projection
         self.ekf = InertialEkf(config.noise())
@@ -105,7 +54,9 @@ class Estimator:
         self.converged_since_us = None
         self._pos_ok = self._vel_ok = False
         self.joints: JointEncoders | None = None
+        self.rest = AtRest()
         self.last_imu_us = None
+        self.last_clip_us = -10**18  # IMU sample time of the last clipped accelerometer sample
         self.counts = {"nonfinite": 0, "stale": 0, "gps_pos": 0, "gps_hgt": 0, "gps_vel": 0,
                        "baro": 0, "mag": 0, "gps_quality": 0}
         self.resets = {"gps_pos": 0, "gps_vel": 0}
@@ -146,6 +97,8 @@ class Estimator:
                 self._on_mag(s)
             elif t is JointEncoders:
                 self._on_joints(s)
+            elif t is VehicleLandDetected:
+                self.rest.on_land(s.landed)
 
     # ---- IMU ---------------------------------------------------------------------------------
     def _on_imu(self, s: SensorImu) -> None:
@@ -166,106 +119,17 @@ class Estimator:
             self._align_imu(t, (ax, ay, az), (wx, wy, wz))
             return
         ekf = self.ekf
-        ekf.predict(t, (ax, ay, az), (wx, wy, wz))
+        ekf.predict(t, (ax, ay, az), (wx, wy, wz), s.accel_clipping)
+        if s.accel_clipping:
+            self.last_clip_us = t
         if not math.isfinite(sum(ekf.p) + sum(ekf.v) + sum(ekf.q)):
             # cannot happen from checked input; if it ever does, never publish it: start over
             self.counts["nonfinite"] += 1
             self._realign()
-
-    # ---- ground alignment --------------------------------------------------------------------
-    def _align_reset(self, t_us: int) -> None:
-        self._al_t0 = t_us
-        self._al_n = 0
-        self._al_acc = np.zeros(3)
-        self._al_gyr = np.zeros(3)
-        self._al_mag = np.zeros(3)
-        self._al_nmag = 0
-        self._al_baro = 0.0
-        self._al_nbaro = 0
-        self._al_gps: SensorGps | None = None
-
-    def _realign(self) -> None:
-        self.aligned = False
-        self.gps_aiding = False
-        self._align_reset(self.last_imu_us or 0)
-        self._align_first_us = None
-
-    def _align_imu(self, t, acc, gyr) -> None:
-        if self._align_first_us is None:
-            self._align_first_us = t
-            self._align_reset(t)
-        still = (abs(math.sqrt(acc[0] ** 2 + acc[1] ** 2 + acc[2] ** 2) - GRAVITY) < 1.5
-                 and math.sqrt(gyr[0] ** 2 + gyr[1] ** 2 + gyr[2] ** 2) < 0.2)
-        if not still:  # only a still vehicle aligns: the mean specific force is then -g
-            self._align_reset(t)
             return
-        self._al_n += 1
-        self._al_acc += acc
-        self._al_gyr += gyr
-        if t - self._al_t0 >= ALIGN_TIME_US and self._al_n >= 50 and self._al_nmag > 0:
-            self._align(t)
-            self.ekf.w_B = [g - b for g, b in zip(gyr, self.ekf.bg)]
-
-    def _align(self, t_us: int) -> None:
-        """Tilt from the mean specific force, heading from the mean field, gyro bias from the
-        mean rate; the initial covariance carries how those errors are correlated."""
-        cfg = self.cfg
-        f = self._al_acc / self._al_n
-        roll = math.atan2(-f[1], -f[2])
-        pitch = math.atan2(f[0], math.hypot(f[1], f[2]))
-        q_tilt = euler_to_quat(roll, pitch, 0.0)
-        k = np.zeros(2)  # heading error per tilt error (NED x, y), through the field's dip
-        if self._al_nmag > 0:
-            m_h = quat_to_dcm(q_tilt) @ (self._al_mag / self._al_nmag)
-            yaw = wrap_pi(self._decl - math.atan2(m_h[1], m_h[0]))
-            h = max(math.hypot(m_h[0], m_h[1]), 0.02)
-            yaw_sd = cfg.mag_noise / h / math.sqrt(self._al_nmag) + math.radians(0.05)
-            c, s_ = math.cos(yaw), math.sin(yaw)
-            m_N = np.array([c * m_h[0] - s_ * m_h[1], s_ * m_h[0] + c * m_h[1], m_h[2]])
-            k = np.array([m_N[0] * m_N[2], m_N[1] * m_N[2]]) / h ** 2
-        else:
-            yaw, yaw_sd = 0.0, math.pi
-        q = euler_to_quat(roll, pitch, yaw)
-        R = quat_to_dcm(q)
-        bg = np.clip(self._al_gyr / self._al_n, -0.2, 0.2)
-        P = np.zeros(N_STATES)
-        gps = self._al_gps
-        p = np.zeros(3)
-        if self._al_nbaro:
-            p[2] = -(self._al_baro / self._al_nbaro - self.projection.ref_alt_m)
-        P[IP:IP + 3] = (100.0 ** 2, 100.0 ** 2, (3 * cfg.baro_noise) ** 2 + 0.25)
-        if gps is not None:
-            p = np.array(self.projection.to_ned(gps.lat_deg, gps.lon_deg, gps.alt_m))
-            eph, epv = self._gps_noise(gps)
-            P[IP:IP + 3] = (eph ** 2, eph ** 2, epv ** 2)
-            self.gps_aiding = True
-        bh = 0.0
-        if self._al_nbaro:
-            bh = self._al_baro / self._al_nbaro - self.projection.ref_alt_m + p[2]
-        P[IV:IV + 3] = 0.1 ** 2
-        gb_sd = max(cfg.gyr_noise / math.sqrt(self._al_n), 1e-4)
-        P[IBG:IBG + 3] = gb_sd ** 2
-        P[IBH] = (3 * cfg.baro_noise) ** 2 + 1.0
-        self.ekf.initialise(t_us, p, np.zeros(3), q, bg, np.zeros(3), bh, P)
-        # Attitude and accel bias errors from independent sources s = [db_a (3), levelling
-        # noise (2), heading noise (1)]: a body accel bias tilts the levelled attitude by
-        # b/g, and the heading from the field inherits tilt errors through the dip.
-        tilt_sd = math.radians(0.05)
-        J = np.zeros((6, 6))
-        J[3:6, 0:3] = np.eye(3)  # db_a
-        J[0:2, 0:3] = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]) @ R / GRAVITY
-        J[0:2, 3:5] = np.eye(2)
-        J[2, :] = k @ J[0:2, :]
-        J[2, 5] = 1.0
-        Ps = np.diag([cfg.abias_init ** 2] * 3 + [tilt_sd ** 2] * 2 + [yaw_sd ** 2])
-        idx = [ITH, ITH + 1, ITH + 2, IBA, IBA + 1, IBA + 2]
-        self.ekf.kf.P[np.ix_(idx, idx)] = J @ Ps @ J.T
-        self.aligned = True
-        self.aligned_us = t_us
-        self.converged_since_us = None
-        self._pos_ok = self._vel_ok = False
-        if gps is not None:
-            self.last_gps_hpos_fused_us = self.last_gps_vel_fused_us = gps.timestamp_sample_us
+        if self.rest.on_imu(t, (ax, ay, az), ekf.w_B):
+            no_gps_pos = not self.gps_aiding or t - self.last_gps_hpos_fused_us > HOLD_AFTER_US
+            self.rest.fuse(ekf, t, self.cfg.zvu_noise ** 2, hold=no_gps_pos)
 
     # ---- GPS ---------------------------------------------------------------------------------
     def _gps_noise(self, g: SensorGps) -> tuple[float, float]:
@@ -296,6 +160,10 @@ class Estimator:
             self.counts["stale"] += 1
             return
         p_s, v_s, _ = st
+        if ts < self.last_clip_us:
+            # taken before a clipping: it knows nothing of the velocity change lost there, and
+            # fused with today's covariance it would cancel the uncertainty the clipping added
+            return
         if not self.gps_aiding:  # first GPS (or after a realign without one): jump to it
             ekf.reset_position(z_p + (np.array(ekf.p) - p_s), eph ** 2, idx=(0, 1))
             ekf.reset_velocity(z_v + (np.array(ekf.v) - v_s), cfg.gps_v_noise ** 2 * np.ones(3))
@@ -332,6 +200,7 @@ class Estimator:
         reset_us = cfg.gps_reset_s * 1e6
         if not ok_pos and ts - self.last_gps_hpos_fused_us > reset_us:
             ekf.reset_position(z_p + (np.array(ekf.p) - p_s), eph ** 2, idx=(0, 1))
+            self.rest.forget_hold()
             self.resets["gps_pos"] += 1
             self.last_gps_hpos_fused_us = ts
         if not ok_vel and ts - self.last_gps_vel_fused_us > reset_us:
@@ -387,12 +256,16 @@ class Estimator:
         y = wrap_pi(self._decl - math.atan2(m_N[1], m_N[0]))
         # y is the azimuth error of the field seen through the estimated attitude; with the
         # NED attitude error it depends on tilt too, by the field's dip (tan I ~ 2 here). H
-        # says so, but the update is heading-only: tilt gets no correction from the field.
+        # says so, but the update is heading-only: tilt gets no correction from the field,
+        # and neither does the accelerometer bias. The field sees heading plus dip-scaled
+        # tilt and cannot tell them apart; the bias is, in level flight, the same error as a
+        # tilt (g x tilt = -R b_a), so a bias moved by the field would carry heading errors
+        # into the attitude (measured: airborne tilt error 0.37 -> 0.23 deg, stage 2).
         h2 = h * h
         Hm = self._H_mag
         Hm[ITH:ITH + 3] = (-m_N[0] * m_N[2] / h2, -m_N[1] * m_N[2] / h2, 1.0)
         ok, ratio = self.ekf.fuse_scalar(ts, y, Hm, (self.cfg.mag_noise / h) ** 2, self.cfg.hdg_gate,
-                                         frozen=_TILT)
+                                         frozen=_MAG_FROZEN)
         self._set_ratio("mag", ratio, ts)
         if not ok:
             self.counts["mag"] += 1
@@ -412,6 +285,12 @@ class Estimator:
         self.ratio_lp[key] += a * (min(r, 10.0) - self.ratio_lp[key])
 
     # ---- outputs -----------------------------------------------------------------------------
+    def states(self, now_us: int) -> EstimatorStates | None:
+        """The filter's states and variances (PX4 estimator_states); None before alignment."""
+        if not self.aligned:
+            return None
+        return estimator_states(self.ekf, now_us, not self.rest.landed, self.rest.at_rest, self.rest.zvu_fused)
+
     def stds(self) -> tuple[float, float, float, float, float]:
         """(horizontal position, vertical position, velocity, tilt, yaw) 1-sigma."""
         P = self.ekf.P
@@ -467,14 +346,15 @@ class Estimator:
         return state, status
 
 
-_TILT = slice(ITH, ITH + 2)
+_MAG_FROZEN = np.r_[ITH:ITH + 2, IBA:IBA + 3]  # tilt and accelerometer bias
 _H_BARO = np.zeros(N_STATES)  # baro height = -p_z + offset
 _H_BARO[IP + 2], _H_BARO[IBH] = -1.0, 1.0
 
 
 def _order(s) -> tuple[int, int]:
     # IMU first at equal sample times, so a measurement sees the state at its own time
-    return (s.timestamp_sample_us, 0 if type(s) is SensorImu else 1)
+    t = type(s)
+    return (s.timestamp_us if t is VehicleLandDetected else s.timestamp_sample_us, 0 if t is SensorImu else 1)
 
 
 def _rotate(q, v) -> tuple[float, float, float]:
