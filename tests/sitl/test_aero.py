@@ -1,6 +1,5 @@
 """Plant aerodynamics on the real pybullet plant: drag, turbulence spectrum, ground effect,
 battery-limited thrust, and the wind settings the model refuses."""
-import math
 
 import numpy as np
 import pytest
