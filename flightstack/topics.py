@@ -365,6 +365,7 @@ class OffboardSetpoint:
     p_N: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     v_N: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     yaw_rad: float = float("nan")
+    yaw_rate_rad_s: float = float("nan")  # used when finite (MAVSDK set_velocity_body)
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,6 @@ import math
 import os
 import time
 
-import numpy as np
 
 from flightstack import mav_enums as mav
 from flightstack.lib.rotation import quat_to_euler
@@ -31,6 +30,7 @@ from mavlink.link import LinkConfig, UdpLink, default_link_config
 from mavlink.protocols.command import CommandBook, command_int_params
 from mavlink.protocols.log import LogDataOut, LogDirectory, LogProtocol
 from mavlink.protocols.mission import TYPES, MissionProtocol, Publish, Reply, Text
+from mavlink.protocols.offboard import OffboardRefusal, position_target
 from mavlink.protocols.params import ParamProtocol, Refusal, encode
 from mavlink.protocols.signing import (SigningState, key_record, load_key, load_key_file,
                                        timestamp_from_unix)
@@ -47,6 +47,7 @@ TLOG_SENT = 3
 # LOG_ENTRY / LOG_DATA per link per loop pass (PX4 bounds each pass of its log handler the
 # same way; 128 = one MAVSDK chunk); the streams of a tick go out first.
 LOG_MESSAGES_PER_PASS = 128
+OFFBOARD_TEXT_GAP_US = 2_000_000
 
 
 def _is_hex_key(text: str) -> bool:
@@ -121,7 +122,8 @@ class MavlinkEndpoint:
         self.counters = {"polls": 0, "rx_messages": 0, "rx_bad": 0, "rx_unknown": 0, "rx_unhandled": 0,
                          "rx_not_for_us": 0, "rx_own_echo": 0, "handler_errors": 0, "stream_errors": 0,
                          "poll_errors": 0, "commands_forwarded": 0, "commands_duplicate": 0,
-                         "acks_sent": 0, "acks_unrouted": 0, "tx_encode_errors": 0}
+                         "acks_sent": 0, "acks_unrouted": 0, "tx_encode_errors": 0, "offboard_refused": 0}
+        self._refusal_texts: dict[str, int] = {}
         self._handlers = {
             "HEARTBEAT": self._on_heartbeat, "COMMAND_LONG": self._on_command_long,
             "COMMAND_INT": self._on_command_int, "SET_MODE": self._on_set_mode,
@@ -129,6 +131,7 @@ class MavlinkEndpoint:
             "SET_POSITION_TARGET_LOCAL_NED": self._on_position_target, "PARAM_REQUEST_LIST": self._on_param_list,
             "PARAM_REQUEST_READ": self._on_param_read, "PARAM_SET": self._on_param_set,
             "TIMESYNC": self._on_timesync, "SETUP_SIGNING": self._on_setup_signing,
+            "SET_ATTITUDE_TARGET": self._on_attitude_target,
         }
         for name in ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST",
                      "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_CLEAR_ALL",
@@ -205,6 +208,9 @@ class MavlinkEndpoint:
             for ln in self.links.values():
                 ln.encoder.signing.timestamp = max(ln.encoder.signing.timestamp, self.signing.timestamp)
         self._drain_bus_plans()
+        # Changes made before this poll go out now; this poll's wait for the next one (PX4's
+        # send_untransmitted on a later pass: MAVSDK's Failure plugin counts on two PARAM_VALUEs).
+        param_due, self._param_changes = self._param_changes, []
         for ln in self.links.values():
             for kind, obj, addr in ln.udp.drain(INBOUND_BUDGET):
                 if kind == "bad":
@@ -214,7 +220,7 @@ class MavlinkEndpoint:
         self._drain_bus_plans()  # plans published by our own uploads this poll
         self._send_acks(now_us)
         self._send_statustexts()
-        self._send_param_changes()
+        self._send_param_changes(param_due)
         for link_name, addr, pv in self.params_proto.tick():
             self._send(self.links[link_name], self._param_msg(pv), addr)
         for ln in self.links.values():
@@ -390,32 +396,25 @@ class MavlinkEndpoint:
     def _on_position_target(self, ln, m, addr, now_us):
         if not self._targets_us(m):
             return
-        mask, frame = int(m.type_mask), int(m.coordinate_frame)
-        if frame not in (MAV.MAV_FRAME_LOCAL_NED, MAV.MAV_FRAME_LOCAL_OFFSET_NED, MAV.MAV_FRAME_BODY_NED,
-                         MAV.MAV_FRAME_BODY_OFFSET_NED):
-            self.counters["rx_unhandled"] += 1
-            return
-        p = np.array([m.x, m.y, m.z], dtype=float)
-        v = np.array([m.vx, m.vy, m.vz], dtype=float)
-        for i in range(3):
-            if mask & (1 << i):
-                p[i] = np.nan
-            if mask & (8 << i):
-                v[i] = np.nan
-        yaw = math.nan if mask & 1024 else float(m.yaw)
-        if frame != MAV.MAV_FRAME_LOCAL_NED:
-            state = self.bus.latest(VehicleState)
-            if state is None:
-                return
-            if frame in (MAV.MAV_FRAME_BODY_NED, MAV.MAV_FRAME_BODY_OFFSET_NED):  # rotate by heading
-                psi = float(quat_to_euler(state.q_NB)[2])
-                c, s = math.cos(psi), math.sin(psi)
-                rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
-                p, v = rot @ p, rot @ v
-                if not math.isnan(yaw):
-                    yaw += psi
-            p = p + np.asarray(state.p_N, dtype=float)  # offsets from the current position
-        self.bus.publish(OffboardSetpoint(timestamp_us=now_us, p_N=p, v_N=v, yaw_rad=yaw))
+        state = self.bus.latest(VehicleState)
+        sp = position_target(now_us, m.type_mask, m.coordinate_frame, (m.x, m.y, m.z), (m.vx, m.vy, m.vz),
+                             m.yaw, m.yaw_rate, None if state is None else state.p_N,
+                             None if state is None else float(quat_to_euler(state.q_NB)[2]))
+        if isinstance(sp, OffboardRefusal):
+            self._offboard_refused(sp, now_us)
+        else:
+            self.bus.publish(sp)
+
+    def _on_attitude_target(self, ln, m, addr, now_us):
+        if self._targets_us(m):  # the NMPC plans thrusts and posture itself: no attitude/rate input
+            self._offboard_refused(OffboardRefusal("attitude and body-rate setpoints not supported"), now_us)
+
+    def _offboard_refused(self, r, now_us: int) -> None:
+        """A STATUSTEXT per reason at most every 2 s: a 20 Hz stream of bad setpoints is one warning."""
+        self.counters["offboard_refused"] += 1
+        if now_us - self._refusal_texts.get(r.reason, -OFFBOARD_TEXT_GAP_US) >= OFFBOARD_TEXT_GAP_US:
+            self._refusal_texts[r.reason] = now_us
+            self._status(r.text, 4)
 
     def _on_mission(self, ln, m, addr, now_us):
         src = (m.get_srcSystem(), m.get_srcComponent())
@@ -494,7 +493,11 @@ class MavlinkEndpoint:
                                                         int(m.param_type))
         if refusal is not None:
             self._status(refusal.text, refusal.severity)
-        if value is not None and not changed:  # unchanged or refused: echo what we hold
+        if value is None:
+            return
+        if changed:  # PX4: the echo now, to the sender; every link hears it a poll later
+            self._send(ln, self._param_msg(value), addr)
+        else:  # unchanged or refused: echo what we hold
             for other in self.links.values():
                 self._send(other, self._param_msg(value))
 
@@ -593,12 +596,8 @@ class MavlinkEndpoint:
                 for ln in self.links.values():
                     self._send(ln, MAV.MAVLink_statustext_message(sev, c, sid, i))
 
-    def _send_param_changes(self) -> None:
-        if not self._param_changes:
-            return
-        names = list(dict.fromkeys(self._param_changes))
-        self._param_changes.clear()
-        for name in names:
+    def _send_param_changes(self, changed: list[str]) -> None:
+        for name in dict.fromkeys(changed):
             if name in self.params:
                 pv = encode(self.params, name)
                 for ln in self.links.values():

@@ -189,8 +189,8 @@ TOPICS: tuple[LoggedTopic, ...] = (
       "uint32_t mission_id;uint8_t mission_type;uint16_t count;uint16_t seq;uint8_t frame;uint16_t command;"
       "double param1;double param2;double param3;double param4;double x;double y;double z;"
       "uint8_t current;uint8_t autocontinue", _mission_items, many=True),
-    L(t.OffboardSetpoint, "offboard_setpoint", "double[3] position;double[3] velocity;double yaw",
-      lambda m, c: (*m.p_N.tolist(), *m.v_N.tolist(), m.yaw_rad)),
+    L(t.OffboardSetpoint, "offboard_setpoint", "double[3] position;double[3] velocity;double yaw;double yaw_rate",
+      lambda m, c: (*m.p_N.tolist(), *m.v_N.tolist(), m.yaw_rad, m.yaw_rate_rad_s)),
     L(t.ManualControl, "manual_control_setpoint", "double x;double y;double z;double r",
       lambda m, c: (m.x, m.y, m.z, m.r)),
     L(t.GcsHeartbeat, "gcs_heartbeat", "uint8_t system_id;uint8_t component_id",

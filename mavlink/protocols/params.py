@@ -1,7 +1,9 @@
 """Parameter protocol (pure, over the ParamStore): list, read by name or index, set.
 
 PX4 conventions: only INT32 (6) and REAL32 (9); INT32 values travel byte-wise in the float
-field; PARAM_VALUE is broadcast after a set (MAVSDK learns changes only that way); the list
+field; a set that changes a value is echoed to the sender at once and broadcast on every
+link one endpoint poll later (PX4's send_untransmitted; MAVSDK's Failure plugin learns a
+change only from a PARAM_VALUE that is not the answer to its own request); the list
 is sorted by name and param_index is the position in ParamStore.names(). Refusals:
 an unknown name gets a STATUSTEXT and no echo (PX4); an out-of-range or mistyped value gets
 the unchanged value echoed and a STATUSTEXT with the ParamError message.

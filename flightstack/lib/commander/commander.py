@@ -37,8 +37,6 @@ from flightstack.topics import (ActuatorMotors, ArmingState, BatteryStatus, Esti
                                 VehicleState, VehicleStatus)
 
 A = FailsafeAction
-OFFBOARD_PROOF_GAP_US = 500_000  # > 2 Hz
-OFFBOARD_PROOF_SPAN_US = 1_000_000  # streaming for 1 s before the switch
 DUPLICATE_WINDOW_US = 5_000_000
 STATE_TIMEOUT_US = 1_000_000  # VehicleState / EstimatorStatus older than this are invalid
 MAVLINK_LAYER_COMMANDS = (mav.REQUEST_MESSAGE, mav.SET_MESSAGE_INTERVAL)
@@ -62,6 +60,7 @@ class CommanderParams:
     gf_max_hor_dist: float = 0.0
     gf_max_ver_dist: float = 0.0
     sys_failure_en: int = 0
+    fail_slow_loss: float = 0.5
 
     @classmethod
     def from_store(cls, store) -> "CommanderParams":
@@ -85,6 +84,7 @@ class CommanderParams:
             bat_low_thr=float(g("BAT_LOW_THR")), bat_crit_thr=float(g("BAT_CRIT_THR")),
             bat_emergen_thr=float(g("BAT_EMERGEN_THR")), gf_max_hor_dist=float(g("GF_MAX_HOR_DIST")),
             gf_max_ver_dist=float(g("GF_MAX_VER_DIST")), sys_failure_en=int(g("SYS_FAILURE_EN")),
+            fail_slow_loss=float(g("M4_FAIL_SLOW_FR")),
         )
 
 
@@ -147,8 +147,7 @@ class Commander:
         self._land = LandDetector(self.p.land)
         self._geofence = Geofence(projection=self.origin)
         self._gcs_last_us: int | None = None
-        self._of_last_us: int | None = None
-        self._of_stream_start_us = 0
+        self._of_last: OffboardSetpoint | None = None
         self._mc_last_us: int | None = None
         self._battery_level = 0
         self._estimator_was_ok = False
@@ -191,8 +190,7 @@ class Commander:
             inside = self._geofence.breach(st.p_N, home_p, self.p.gf_max_hor_dist, self.p.gf_max_ver_dist) is None
         nav = inp.navigator
         mc_ok = self._mc_last_us is not None and now_us - self._mc_last_us <= self.p.com_rc_loss_t * 1e6
-        of_ok = (self._of_last_us is not None and now_us - self._of_last_us <= OFFBOARD_PROOF_GAP_US
-                 and self._of_last_us - self._of_stream_start_us >= OFFBOARD_PROOF_SPAN_US)
+        of_ok = self._offboard_available(now_us, pos, vel)
         gcs_ok = self._gcs_last_us is not None and now_us - self._gcs_last_us <= self._dl_timeout_us()
         return VehicleReadiness(
             estimator_converged=converged, attitude_valid=att, position_valid=pos, gps_fix=fix,
@@ -206,14 +204,23 @@ class Commander:
         """COM_DL_LOSS_T in simulated time: wall-clock heartbeats come SIM_SPEED x further apart."""
         return self.p.com_dl_loss_t * max(1.0, self.p.sim_speed) * 1e6
 
+    def _offboard_available(self, now_us: int, pos_valid: bool, vel_valid: bool) -> bool:
+        """PX4's offboardCheck: the latest setpoint is younger than COM_OF_LOSS_T and the
+        estimate it needs is valid. One setpoint is enough; no proof-of-life stream."""
+        sp = self._of_last
+        if sp is None or now_us >= sp.timestamp_us + self.p.com_of_loss_t * 1e6:
+            return False
+        if np.any(np.isfinite(sp.p_N)):
+            return pos_valid
+        if np.any(np.isfinite(sp.v_N)):
+            return vel_valid
+        return True
+
     def _ingest(self, inp: CommanderInputs) -> None:
         if inp.gcs_heartbeat is not None:
             self._gcs_last_us = inp.gcs_heartbeat.timestamp_us
-        for sp in inp.offboard_setpoints:
-            t = sp.timestamp_us
-            if self._of_last_us is None or t - self._of_last_us > OFFBOARD_PROOF_GAP_US:
-                self._of_stream_start_us = t
-            self._of_last_us = t
+        if inp.offboard_setpoints:
+            self._of_last = inp.offboard_setpoints[-1]
         if inp.manual_control is not None:
             self._mc_last_us = inp.manual_control.timestamp_us
 
@@ -311,8 +318,7 @@ class Commander:
         fd = inp.failure_detector
         in_air = self.armed and not landed
         gcs_lost = self._gcs_last_us is not None and now_us - self._gcs_last_us > self._dl_timeout_us()
-        of_lost = (self.user_mode == NavState.OFFBOARD and
-                   (self._of_last_us is None or now_us - self._of_last_us > p.com_of_loss_t * 1e6))
+        of_lost = self.user_mode == NavState.OFFBOARD and not r.offboard_available
         mc_lost = self.user_mode == NavState.POSCTL and not r.manual_control_available
         return FailsafeFlags(
             gcs_connection_lost=gcs_lost,
@@ -524,7 +530,8 @@ class Commander:
             return mav.RESULT_DENIED
         unit, ftype = int(cmd.param1), int(cmd.param2)
         inst = int(cmd.param3) if _finite(cmd.param3) else 0
-        failure = decode_failure(unit, ftype, inst, float(cmd.param5), self.n_motors)
+        p5 = self.p.fail_slow_loss if math.isnan(cmd.param5) else float(cmd.param5)  # MAVSDK sends no param5
+        failure = decode_failure(unit, ftype, inst, p5, self.n_motors)
         if isinstance(failure, int):
             return failure
         out.failures.append(FailureInjection(now_us, unit, ftype, inst, failure.fraction))

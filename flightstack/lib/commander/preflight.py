@@ -52,7 +52,7 @@ def mode_requirement_failure(mode: NavState, r: VehicleReadiness) -> str | None:
     if mode == NavState.POSCTL and not r.manual_control_available:
         return "no manual control input"
     if mode == NavState.OFFBOARD and not r.offboard_available:
-        return "no offboard signal (setpoints at > 2 Hz for 1 s)"
+        return "no offboard signal (no setpoint within COM_OF_LOSS_T)"
     return None
 
 

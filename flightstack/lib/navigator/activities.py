@@ -343,7 +343,8 @@ class PosCtl(Activity):
 
 class Offboard(Activity):
     """SET_POSITION_TARGET_LOCAL_NED: position axes where given (with velocity feed-forward),
-    velocity axes anchored at the vehicle, the rest held."""
+    velocity axes anchored at the vehicle, the rest held; yaw as given, or turned at the
+    given yaw rate."""
 
     kind = SetpointType.POSITION
 
@@ -353,12 +354,16 @@ class Offboard(Activity):
         self.yaw = ctx.yaw
         self._sp: OffboardSetpoint | None = None
         self._p = ctx.p.copy()
+        self._last_us: int | None = None
         self.src = _OffboardRef(self)
 
     def step_offboard(self, ctx: NavContext, sp: OffboardSetpoint | None) -> RefSource:
-        self._sp, self._p = sp, ctx.p.copy()
+        dt = 0.0 if self._last_us is None else max(0.0, (ctx.now_us - self._last_us) * 1e-6)
+        self._sp, self._p, self._last_us = sp, ctx.p.copy(), ctx.now_us
         if sp is not None and math.isfinite(sp.yaw_rad):
             self.yaw = sp.yaw_rad
+        elif sp is not None and math.isfinite(sp.yaw_rate_rad_s):  # yaw rate: turn the yaw target
+            self.yaw = wrap_pi(self.yaw + sp.yaw_rate_rad_s * dt)
         climbs = sp is not None and ((math.isfinite(sp.p_N[2]) and sp.p_N[2] < ctx.p[2] - 0.3) or
                                      (math.isfinite(sp.v_N[2]) and sp.v_N[2] < -0.1))
         if climbs:

@@ -59,17 +59,19 @@ def test_set_mode_custom_and_legacy_and_refusals():
     assert tl.command(mav.DO_SET_MODE, param1=math.nan) == mav.RESULT_DENIED
 
 
-def test_offboard_needs_proof_of_life():
-    tl = _ready()
+def test_offboard_needs_one_recent_setpoint():
+    """PX4's offboardCheck: the latest setpoint younger than COM_OF_LOSS_T, nothing more."""
+    tl = _ready({"COM_OF_LOSS_T": 0.5})
     assert tl.set_mode(6) == mav.RESULT_TEMPORARILY_REJECTED
-    tl.offboard_rate_hz = 1.0  # too slow
-    tl.run(3.0)
-    assert tl.set_mode(6) == mav.RESULT_TEMPORARILY_REJECTED
-    tl.offboard_rate_hz, tl._of_next_us = 10.0, tl.now_us
-    tl.run(0.5)
-    assert tl.set_mode(6) == mav.RESULT_TEMPORARILY_REJECTED  # not a full second yet
-    tl.run(0.7)
-    assert tl.set_mode(6) == mav.RESULT_ACCEPTED
+    assert any("no setpoint within COM_OF_LOSS_T" in t for t in tl.texts)
+    tl.offboard_rate_hz, tl._of_next_us = 1.0, tl.now_us  # one setpoint now, the next in 1 s
+    tl.step()
+    tl.offboard_rate_hz = 0.0
+    tl.run(0.3)
+    assert tl.set_mode(6) == mav.RESULT_ACCEPTED  # 0.3 s old: accepted (MAVSDK's example)
+    assert tl.set_mode(4, 3) == mav.RESULT_ACCEPTED
+    tl.run(0.3)
+    assert tl.set_mode(6) == mav.RESULT_TEMPORARILY_REJECTED  # now older than COM_OF_LOSS_T
 
 
 def test_nav_commands_switch_modes_and_forward_parameters():
@@ -128,7 +130,7 @@ def test_inject_failure_is_gated_by_sys_failure_en():
     (101, 1, 1, math.nan, mav.RESULT_ACCEPTED, (101, 1, 1, 1.0)),
     (101, 0, 0, math.nan, mav.RESULT_ACCEPTED, (101, 0, 0, 1.0)),
     (101, 5, 3, 0.33, mav.RESULT_ACCEPTED, (101, 5, 3, 0.33)),
-    (101, 5, 3, math.nan, mav.RESULT_DENIED, None),
+    (101, 5, 3, math.nan, mav.RESULT_ACCEPTED, (101, 5, 3, 0.5)),  # MAVSDK: no param5 -> M4_FAIL_SLOW_FR
     (101, 5, 3, 1.5, mav.RESULT_DENIED, None),
     (101, 1, 5, math.nan, mav.RESULT_DENIED, None),
     (101, 2, 1, math.nan, mav.RESULT_UNSUPPORTED, None),  # STUCK

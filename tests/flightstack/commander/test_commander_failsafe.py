@@ -176,7 +176,7 @@ def test_offboard_loss_after_com_of_loss_t():
     tl.run(1.0)
     assert tl.nav_state == NavState.OFFBOARD
     tl.offboard_rate_hz = 0.0
-    last = tl.c._of_last_us
+    last = tl.c._of_last.timestamp_us
     while tl.nav_state == NavState.OFFBOARD:
         tl.step()
     assert (tl.now_us - last) * 1e-6 == pytest.approx(1.0, abs=0.05)
