@@ -1,6 +1,7 @@
 """Parameter protocol: the list (sorted, consistent count/index), reads by name and index,
 sets echoed on every link, PX4 byte-wise INT32, refusals that change nothing."""
 import struct
+import time
 
 import pytest
 
@@ -47,6 +48,34 @@ def test_set_echoes_on_every_link(running):
     m = gcs.recv(lambda m: m.get_type() == "PARAM_VALUE" and text_of(m.param_id) == "MIS_TAKEOFF_ALT"
                  and m.param_value == 9.0, 2)
     assert m is not None
+
+
+def test_changed_value_echoed_to_sender_then_sent_on_every_link_a_poll_later(harness):
+    """PX4: the echo in the same pass as the PARAM_SET, to the sender only; the change on
+    every link on a later pass (send_untransmitted). MAVSDK's Failure plugin needs the second."""
+    gcs, api = harness.client(), harness.client("api", sysid=245, compid=190)
+
+    def values(c, wait_s):
+        got = []
+        while (m := c.recv(lambda m: m.get_type() == "PARAM_VALUE" and text_of(m.param_id) == "SYS_FAILURE_EN",
+                           wait_s)) is not None:
+            got.append(c.param_value(m))
+            wait_s = 0.2
+        return got
+    for c in (gcs, api):  # a udpin client can write once it has heard the vehicle
+        while c.recv(lambda m: m.get_type() == "HEARTBEAT", 0.05) is None:
+            harness.step()
+    api.conn.mav.send(ParamSetRaw(1, 1, b"SYS_FAILURE_EN", struct.pack("<i", 1), 6))
+    for _ in range(300):  # poll until the poll that handles the set, and not one poll more
+        harness.step()
+        if harness.params.get("SYS_FAILURE_EN") == 1:
+            break
+        time.sleep(0.01)
+    assert harness.params.get("SYS_FAILURE_EN") == 1
+    assert values(api, 1.0) == [1]  # the echo, in the poll that handled the set
+    assert values(gcs, 0.3) == []  # nothing on the other link yet
+    harness.step()
+    assert values(api, 1.0) == [1] and values(gcs, 1.0) == [1]  # the next poll: every link
 
 
 def test_out_of_range_is_refused_and_echoed_unchanged(running):

@@ -183,6 +183,7 @@ class Loiter(Activity):
         super().__init__(ctx)
         self.src = HoldRef(hold_point) if hold_point is not None else hold_or_brake(ctx)
         self._repositioning = False
+        self.target: np.ndarray | None = None  # where a reposition is flying to, until there
 
     def reposition(self, ctx: NavContext, target: np.ndarray, speed: float, yaw: float) -> None:
         """DO_REPOSITION: fly to target (NaN axes keep the current value) and hold there."""
@@ -195,6 +196,7 @@ class Loiter(Activity):
         self.follows_path = not math.isfinite(yaw)
         self.kind = SetpointType.POSITION
         self._repositioning = True
+        self.target = tgt
         self.grounded = False
 
     def step(self, ctx):
@@ -202,6 +204,7 @@ class Loiter(Activity):
         if self._repositioning and self.src.done:
             self.kind = SetpointType.LOITER
             self.follows_path = False
+            self.target = None
         return self.src
 
 

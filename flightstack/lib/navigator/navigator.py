@@ -237,17 +237,23 @@ class Navigator:
                     self.activity = None  # a new takeoff target while taking off
             elif c.command == mav.NAV_LAND:
                 self._land_cmd = c
-            elif c.command == mav.DO_REPOSITION:
+            elif c.command == mav.DO_REPOSITION:  # no speed given: the one DO_CHANGE_SPEED set (PX4)
                 tgt = self._global_to_ned(ctx, c.param5, c.param6, c.param7, c.frame)
-                reposition = (tgt, c.param1, c.param4)
+                speed = c.param1 if math.isfinite(c.param1) and c.param1 > 0 else self._cruise()
+                reposition = (tgt, speed, c.param4)
             elif c.command == mav.DO_CHANGE_SPEED:
                 self.runner.change_speed(float(c.param2))
                 if isinstance(self.activity, MissionActivity):
                     self.activity._plan = None  # replan the current chain at the new speed
+                elif isinstance(self.activity, Loiter) and self.activity.target is not None and reposition is None:
+                    reposition = (self.activity.target, self._cruise(), self.activity.yaw)  # on at the new speed
             elif c.command in (mav.DO_SET_MISSION_CURRENT, mav.MISSION_START):
                 if self._set_current(c) and mode == NavState.AUTO_MISSION and self._mode == mode:
                     self.activity = None  # restart execution at the new item
         return reposition
+
+    def _cruise(self) -> float:
+        return self.runner.speed if self.runner.speed is not None else math.nan
 
     # ---- outputs ------------------------------------------------------------------------
     def _reference(self, ctx: NavContext, src, act: Activity, idle: bool) -> ReferenceTrajectory:
