@@ -22,6 +22,16 @@ START_TIMEOUT_S = 120  # start-up builds the NMPC: allow for a loaded machine
 WALL_PER_SIM_S = 20  # wall seconds allowed per simulated second before a wait gives up
 
 
+def _die_with_parent() -> None:
+    """Linux: SIGTERM the SITL if the test process dies without tearing its fixture down."""
+    try:
+        import ctypes
+        import signal
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
 def wait_for(pred, timeout_s: float, poll_s: float = 0.05):
     """pred()'s first truthy value within timeout_s (wall), else None."""
     end = time.monotonic() + timeout_s
@@ -87,7 +97,8 @@ class MavsdkSitl:
         for k, v in (params or {}).items():
             cmd += ["--param", f"{k}={v}"]
         self.proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
-                                     stderr=open(os.path.join(log_dir, "sitl.err"), "w"))
+                                     stderr=open(os.path.join(log_dir, "sitl.err"), "w"),
+                                     preexec_fn=_die_with_parent)
         self.mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
         try:
             self.mavsdk.add_any_connection(f"udpin://127.0.0.1:{14540 + self.offset}")

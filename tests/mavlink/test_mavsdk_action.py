@@ -122,6 +122,7 @@ def test_failure_partial_then_motor_off_is_flown_through(fl):
 def test_rtl_brings_it_home_and_lands(fl):
     a, tel = fl.action, fl.tel
     a.set_return_to_launch_altitude(ALT)
+    fl.param.set_param_float("RTL_DESCEND_ALT", 3.0)
     assert a.get_return_to_launch_altitude() == pytest.approx(ALT)
     a.return_to_launch()
     assert fl.clock.until(lambda: tel.flight_mode() == FlightMode.RETURN_TO_LAUNCH, 5)

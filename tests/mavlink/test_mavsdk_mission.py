@@ -49,6 +49,8 @@ def fl(tmp_path_factory):
 def test_upload_and_download_keep_the_items_and_their_speeds(fl):
     assert wait_healthy(fl.tel)
     fl.param.set_param_float("MIS_TAKEOFF_ALT", ALT)
+    fl.param.set_param_float("RTL_DESCEND_ALT", 3.0)  # the plan's closing RTL: no climb to 30 m first
+    fl.action.set_return_to_launch_altitude(5.0)
     fl.mission.set_return_to_launch_after_mission(False)
     fl.mission.upload_mission(MissionPlan([_item(*s) for s in SQUARE]))
     got = fl.mission.download_mission().mission_items
