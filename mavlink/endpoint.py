@@ -407,7 +407,7 @@ class MavlinkEndpoint:
 
     def _on_attitude_target(self, ln, m, addr, now_us):
         if self._targets_us(m):  # the NMPC plans thrusts and posture itself: no attitude/rate input
-            self._offboard_refused(OffboardRefusal("attitude and body-rate setpoints not supported"), now_us)
+            self._offboard_refused(OffboardRefusal("attitude/rate unsupported"), now_us)
 
     def _offboard_refused(self, r, now_us: int) -> None:
         """A STATUSTEXT per reason at most every 2 s: a 20 Hz stream of bad setpoints is one warning."""

@@ -31,7 +31,7 @@ class OffboardRefusal:
 
     @property
     def text(self) -> str:
-        return f"Offboard setpoint ignored: {self.reason}"
+        return f"Offboard ignored: {self.reason}"  # one STATUSTEXT chunk (50)
 
 
 def position_target(now_us: int, mask: int, frame: int, pos, vel, yaw: float, yaw_rate: float,
@@ -40,7 +40,7 @@ def position_target(now_us: int, mask: int, frame: int, pos, vel, yaw: float, ya
     current estimate, needed only by the offset and body frames (None: not known yet)."""
     mask, frame = int(mask), int(frame)
     if frame not in FRAMES:
-        return OffboardRefusal(f"frame {frame} not supported (use LOCAL_NED or BODY_NED)")
+        return OffboardRefusal(f"frame {frame} unsupported")
     values = [float(v) for v in (*pos, *vel)]
     used = [not mask & (1 << i) for i in range(6)]
     for name, v, u in zip(_NAMES, values, used):
@@ -48,18 +48,18 @@ def position_target(now_us: int, mask: int, frame: int, pos, vel, yaw: float, ya
             return OffboardRefusal(f"{name} is {v}")
     yaw_used, rate_used = not mask & IGNORE_YAW, not mask & IGNORE_YAW_RATE
     if (yaw_used and not math.isfinite(yaw)) or (rate_used and not math.isfinite(yaw_rate)):
-        return OffboardRefusal("yaw or yaw rate not finite")
+        return OffboardRefusal("yaw not finite")
     if not any(used):
         if (mask & IGNORE_ACC) != IGNORE_ACC or mask & FORCE:
-            return OffboardRefusal("acceleration/force setpoints not supported")
+            return OffboardRefusal("accel/force unsupported")
         if not (yaw_used or rate_used):
-            return OffboardRefusal("every field ignored")
+            return OffboardRefusal("no field used")
     p = np.array([v if u else np.nan for v, u in zip(values[:3], used[:3])])
     v = np.array([x if u else np.nan for x, u in zip(values[3:], used[3:])])
     yaw_out = float(yaw) if yaw_used else math.nan
     if frame != FRAME_LOCAL_NED:
         if p_N is None or heading is None:
-            return OffboardRefusal("no position estimate for a relative frame")
+            return OffboardRefusal("no position estimate")
         if frame in (FRAME_BODY_NED, FRAME_BODY_OFFSET_NED):
             c, s = math.cos(heading), math.sin(heading)
             rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

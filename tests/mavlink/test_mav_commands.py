@@ -151,3 +151,21 @@ def test_inbound_topics(running):
     assert running.run_until(lambda: running.bus.latest(OffboardSetpoint) is not None, 3)
     sp = running.bus.latest(OffboardSetpoint)
     assert list(sp.p_N) == [5, 6, -7] and np.isnan(sp.v_N).all() and sp.yaw_rad == 0.5
+
+
+def test_bad_offboard_setpoints_are_not_published_and_warned_once(running):
+    """NaN in a used field and SET_ATTITUDE_TARGET: no OffboardSetpoint, one STATUSTEXT per
+    reason for a 20 Hz stream of them, and the endpoint keeps serving."""
+    c = running.client(sysid=245, compid=190)
+    c.connect(5)
+    sub = running.bus.subscribe(OffboardSetpoint)
+    for _ in range(10):
+        c.conn.mav.set_position_target_local_ned_send(0, 1, 1, 1, 0b1001_1111_1000, float("nan"), 0, -5,
+                                                      0, 0, 0, 0, 0, 0, 0, 0)
+        c.conn.mav.set_attitude_target_send(0, 1, 1, 128, [1, 0, 0, 0], 0, 0, 0.2, 0.5)
+    texts = []
+    while (m := c.recv(lambda m: m.get_type() == "STATUSTEXT" and "Offboard ignored" in m.text, 1.0)):
+        texts.append(m.text)
+    assert sorted(texts) == ["Offboard ignored: attitude/rate unsupported", "Offboard ignored: x is nan"]
+    assert running.ep.counters["offboard_refused"] == 20 and len(sub) == 0
+    assert running.ep.counters["handler_errors"] == 0 and c.param_get_raw("SYS_FAILURE_EN") is not None

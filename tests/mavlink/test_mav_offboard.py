@@ -43,16 +43,16 @@ def test_body_offset_position_is_relative_to_the_vehicle():
 @pytest.mark.parametrize("mask,frame,pos,vel,yaw,rate,why", [
     (POS, 1, (NAN, 0.0, -5.0), (0, 0, 0), 0.0, 0.0, "x is nan"),
     (VEL, 1, (0, 0, 0), (1.0, math.inf, 0.0), 0.0, 0.0, "vy is inf"),
-    (POS, 1, (0.0, 0.0, -5.0), (0, 0, 0), NAN, 0.0, "yaw or yaw rate not finite"),
-    (POS, 6, (0.0, 0.0, -5.0), (0, 0, 0), 0.0, 0.0, "frame 6 not supported"),
-    (IG_POS | IG_VEL | IG_YAW | IG_RATE, 1, (0, 0, 0), (0, 0, 0), 0.0, 0.0, "acceleration/force"),
-    (IG_POS | IG_VEL | IG_ACC | IG_YAW | IG_RATE, 1, (0, 0, 0), (0, 0, 0), 0.0, 0.0, "every field ignored"),
-    (0xFFFF, 1, (0, 0, 0), (0, 0, 0), 0.0, 0.0, "acceleration/force"),
+    (POS, 1, (0.0, 0.0, -5.0), (0, 0, 0), NAN, 0.0, "yaw not finite"),
+    (POS, 6, (0.0, 0.0, -5.0), (0, 0, 0), 0.0, 0.0, "frame 6 unsupported"),
+    (IG_POS | IG_VEL | IG_YAW | IG_RATE, 1, (0, 0, 0), (0, 0, 0), 0.0, 0.0, "accel/force unsupported"),
+    (IG_POS | IG_VEL | IG_ACC | IG_YAW | IG_RATE, 1, (0, 0, 0), (0, 0, 0), 0.0, 0.0, "no field used"),
+    (0xFFFF, 1, (0, 0, 0), (0, 0, 0), 0.0, 0.0, "accel/force unsupported"),
 ])
 def test_bad_setpoints_are_refused_with_a_reason(mask, frame, pos, vel, yaw, rate, why):
     r = position_target(0, mask, frame, pos, vel, yaw, rate, p_N=np.zeros(3), heading=0.0)
     assert isinstance(r, OffboardRefusal) and why in r.text
-    assert r.text.startswith("Offboard setpoint ignored: ")
+    assert r.text.startswith("Offboard ignored: ") and len(r.text) <= 50
 
 
 def test_relative_frame_without_an_estimate_is_refused():

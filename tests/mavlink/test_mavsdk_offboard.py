@@ -111,7 +111,7 @@ def test_nan_setpoint_is_ignored_and_the_loss_rule_holds(fl):
     p, _ = _ned(fl)
     fl.offboard.set_position_ned(PositionNedYaw(float("nan"), p.east_m, -ALT, 0.0))
     t0 = fl.clock.now_s
-    assert fl.clock.until(lambda: _seen(fl, "Offboard setpoint ignored: x is nan"), 10)
+    assert fl.clock.until(lambda: _seen(fl, "Offboard ignored: x is nan"), 10)
     assert fl.clock.until(lambda: fl.tel.flight_mode() == FlightMode.HOLD, 20)  # COM_OF_LOSS_T 1 s, then Hold
     assert 0.9 <= fl.clock.now_s - t0 <= 2.5
     q, v = _ned(fl)
@@ -126,11 +126,11 @@ def test_unsupported_frame_and_attitude_rate_are_ignored_with_a_statustext(fl):
     try:
         gcs.conn.mav.set_position_target_local_ned_send(0, 1, 1, MAV.MAV_FRAME_GLOBAL, 0xFF8, 1, 2, -3,
                                                         0, 0, 0, 0, 0, 0, 0, 0)
-        assert fl.clock.until(lambda: _seen(fl, "frame 0 not supported"), 10)
+        assert fl.clock.until(lambda: _seen(fl, "Offboard ignored: frame 0 unsupported"), 10)
     finally:
         gcs.close()
     fl.offboard.set_attitude_rate(AttitudeRate(0.0, 0.0, 10.0, 0.5))
-    assert fl.clock.until(lambda: _seen(fl, "attitude and body-rate setpoints not supported"), 10)
+    assert fl.clock.until(lambda: _seen(fl, "Offboard ignored: attitude/rate unsupported"), 10)
     with pytest.raises(OffboardError):
         fl.offboard.start()  # no usable setpoint: refused like a silent stream
     assert fl.tel.flight_mode() == FlightMode.HOLD and fl.tel.in_air()

@@ -22,8 +22,8 @@ from flightstack.lib.commander.failsafe import (FailsafeFlags, FailsafeFramework
 from flightstack.lib.commander.land_detector import (LandDetector, LandDetectorInput,
                                                      LandDetectorParams)
 from flightstack.lib.commander.modes import mode_name, nav_state_from_main_sub
-from flightstack.lib.commander.preflight import (PreflightParams, VehicleReadiness,
-                                                 mode_requirement_failure, preflight_failures)
+from flightstack.lib.commander.preflight import (PreflightParams, VehicleReadiness, mode_requirement_failure,
+                                                 offboard_available, preflight_failures)
 from flightstack.lib.failure_injection import decode as decode_failure
 from flightstack.lib.geo import LocalProjection
 from flightstack.lib.navigator.geofence import Geofence
@@ -190,7 +190,7 @@ class Commander:
             inside = self._geofence.breach(st.p_N, home_p, self.p.gf_max_hor_dist, self.p.gf_max_ver_dist) is None
         nav = inp.navigator
         mc_ok = self._mc_last_us is not None and now_us - self._mc_last_us <= self.p.com_rc_loss_t * 1e6
-        of_ok = self._offboard_available(now_us, pos, vel)
+        of_ok = offboard_available(self._of_last, now_us, self.p.com_of_loss_t, pos, vel)
         gcs_ok = self._gcs_last_us is not None and now_us - self._gcs_last_us <= self._dl_timeout_us()
         return VehicleReadiness(
             estimator_converged=converged, attitude_valid=att, position_valid=pos, gps_fix=fix,
@@ -203,18 +203,6 @@ class Commander:
     def _dl_timeout_us(self) -> float:
         """COM_DL_LOSS_T in simulated time: wall-clock heartbeats come SIM_SPEED x further apart."""
         return self.p.com_dl_loss_t * max(1.0, self.p.sim_speed) * 1e6
-
-    def _offboard_available(self, now_us: int, pos_valid: bool, vel_valid: bool) -> bool:
-        """PX4's offboardCheck: the latest setpoint is younger than COM_OF_LOSS_T and the
-        estimate it needs is valid. One setpoint is enough; no proof-of-life stream."""
-        sp = self._of_last
-        if sp is None or now_us >= sp.timestamp_us + self.p.com_of_loss_t * 1e6:
-            return False
-        if np.any(np.isfinite(sp.p_N)):
-            return pos_valid
-        if np.any(np.isfinite(sp.v_N)):
-            return vel_valid
-        return True
 
     def _ingest(self, inp: CommanderInputs) -> None:
         if inp.gcs_heartbeat is not None:

@@ -7,8 +7,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from flightstack.lib.commander.modes import mode_name
-from flightstack.topics import NavState
+from flightstack.topics import NavState, OffboardSetpoint
 
 
 @dataclass(frozen=True)
@@ -34,6 +36,19 @@ class PreflightParams:
     com_arm_bat_min: float = 0.15
     nav_dll_act: int = 0
     gf_action: int = 2
+
+
+def offboard_available(sp: OffboardSetpoint | None, now_us: int, com_of_loss_t: float, position_valid: bool,
+                       velocity_valid: bool) -> bool:
+    """PX4's offboardCheck: the latest setpoint is younger than COM_OF_LOSS_T and the estimate
+    it needs is valid. One setpoint is enough: no stream of proof of life before the switch."""
+    if sp is None or now_us >= sp.timestamp_us + com_of_loss_t * 1e6:
+        return False
+    if np.any(np.isfinite(sp.p_N)):
+        return position_valid
+    if np.any(np.isfinite(sp.v_N)):
+        return velocity_valid
+    return True
 
 
 def mode_requirement_failure(mode: NavState, r: VehicleReadiness) -> str | None:
