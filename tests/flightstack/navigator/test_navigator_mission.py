@@ -132,6 +132,27 @@ def test_reposition_in_hold_flies_to_the_target():
     assert ref.yaw_rad[-1] == pytest.approx(math.radians(90), abs=1e-3)
 
 
+def test_change_speed_holds_for_repositions_as_px4():
+    """DO_CHANGE_SPEED before a reposition without a speed of its own (MAVSDK set_current_speed
+    then goto_location) sets its speed; one during the reposition changes it on the way."""
+    sim = Sim()
+    sim.arm()
+    sim.command(mav.NAV_TAKEOFF)
+    sim.run(10, until=lambda s: s.status.nav_state == NavState.AUTO_LOITER)
+    assert sim.command(mav.DO_CHANGE_SPEED, param1=1.0, param2=1.5, param3=-1.0) == mav.RESULT_ACCEPTED
+    lat, lon, _ = ORIGIN.to_geo(20.0, 0.0, 0.0)
+    sim.command(mav.DO_REPOSITION, param2=1.0, param5=lat, param6=lon, param7=math.nan)
+    top = 0.0
+    for _ in range(40):
+        sim.run(0.1)
+        top = max(top, sim.vehicle.speed)
+    assert top == pytest.approx(1.5, abs=0.05)
+    assert sim.command(mav.DO_CHANGE_SPEED, param1=1.0, param2=3.0, param3=-1.0) == mav.RESULT_ACCEPTED
+    sim.run(3.0)
+    assert sim.vehicle.speed == pytest.approx(3.0, abs=0.1)
+    assert sim.run(20, until=lambda s: np.allclose(s.vehicle.p[:2], [20.0, 0.0], atol=0.1))
+
+
 def test_land_mode_descends_and_disarms():
     sim = Sim()
     sim.arm()
