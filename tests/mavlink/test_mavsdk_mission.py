@@ -110,14 +110,3 @@ def test_missionraw_imports_a_qgc_plan_and_flies_it_to_the_landing(fl):
     n, e, _ = ned_of(tel.position(), tel.home())
     assert math.hypot(n, e) < 1.0
 
-
-def test_land_action_in_the_air(fl):
-    a, tel = fl.action, fl.tel
-    assert fl.clock.until(lambda: not tel.armed(), 30)  # COM_DISARM_LAND after the RTL landing
-    a.arm()
-    a.takeoff()
-    assert fl.clock.until(lambda: tel.flight_mode() == FlightMode.HOLD and tel.in_air(), 60)
-    a.land()
-    assert fl.clock.until(lambda: tel.flight_mode() == FlightMode.LAND, 5)
-    assert fl.clock.until(lambda: tel.landed_state() == LandedState.ON_GROUND, 60)
-    assert fl.clock.until(lambda: not tel.armed(), 30)

@@ -8,7 +8,6 @@ used field is ignored with a STATUSTEXT and, the stream being as good as silent,
 offboard-loss rule (COM_OF_LOSS_T, then COM_OBL_RC_ACT 0: Hold) takes over; an unsupported
 frame and attitude-rate setpoints are ignored with a STATUSTEXT too."""
 import math
-import threading
 
 import pytest
 from mavsdk.plugins.action import Action
@@ -32,7 +31,7 @@ def fl(tmp_path_factory):
     s = MavsdkSitl(str(tmp_path_factory.mktemp("mavsdk_offboard")), salt=3)
     s.tel, s.action, s.offboard, s.param = Telemetry(s.system), Action(s.system), Offboard(s.system), Param(s.system)
     s.clock = SimClock(s.tel)
-    s.texts, s._lock = [], threading.Lock()
+    s.texts = []
     s.tel.subscribe_status_text(lambda t, *_: s.texts.append(t.text))
     s.tel.set_rate_position_velocity_ned(20.0)
     yield s
@@ -136,7 +135,9 @@ def test_unsupported_frame_and_attitude_rate_are_ignored_with_a_statustext(fl):
     assert fl.tel.flight_mode() == FlightMode.HOLD and fl.tel.in_air()
 
 
-def test_lands(fl):
+def test_land_action_lands_and_disarms(fl):
     fl.action.land()
+    assert fl.clock.until(lambda: fl.tel.flight_mode() == FlightMode.LAND, 5)
     assert fl.clock.until(lambda: fl.tel.landed_state() == LandedState.ON_GROUND, 60)
+    assert fl.clock.until(lambda: not fl.tel.armed(), 30)  # COM_DISARM_LAND
     assert fl.close() == 0  # the SITL never crashed on any of it
