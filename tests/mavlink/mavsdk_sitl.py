@@ -116,11 +116,11 @@ class MavsdkSitl:
             self.mavsdk.destroy()
         finally:
             self.proc.terminate()
-            try:
-                return self.proc.wait(30)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                return None
+        try:
+            return self.proc.wait(30)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            return None
 
 
 def wait_healthy(telemetry, timeout_s: float = 300) -> bool:
