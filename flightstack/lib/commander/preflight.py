@@ -7,8 +7,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from flightstack.lib.commander.modes import mode_name
-from flightstack.topics import NavState
+from flightstack.topics import NavState, OffboardSetpoint
 
 
 @dataclass(frozen=True)
@@ -36,6 +38,19 @@ class PreflightParams:
     gf_action: int = 2
 
 
+def offboard_available(sp: OffboardSetpoint | None, now_us: int, com_of_loss_t: float, position_valid: bool,
+                       velocity_valid: bool) -> bool:
+    """PX4's offboardCheck: the latest setpoint is younger than COM_OF_LOSS_T and the estimate
+    it needs is valid. One setpoint is enough: no stream of proof of life before the switch."""
+    if sp is None or now_us >= sp.timestamp_us + com_of_loss_t * 1e6:
+        return False
+    if np.any(np.isfinite(sp.p_N)):
+        return position_valid
+    if np.any(np.isfinite(sp.v_N)):
+        return velocity_valid
+    return True
+
+
 def mode_requirement_failure(mode: NavState, r: VehicleReadiness) -> str | None:
     """Why `mode` cannot be entered now, or None (PX4 ModeUtil mode requirements)."""
     mode = NavState(mode)
@@ -52,7 +67,7 @@ def mode_requirement_failure(mode: NavState, r: VehicleReadiness) -> str | None:
     if mode == NavState.POSCTL and not r.manual_control_available:
         return "no manual control input"
     if mode == NavState.OFFBOARD and not r.offboard_available:
-        return "no offboard signal (setpoints at > 2 Hz for 1 s)"
+        return "no offboard signal (no setpoint within COM_OF_LOSS_T)"
     return None
 
 
