@@ -33,16 +33,22 @@ def _track(sim, seconds, stop=None):
     return np.array(path)
 
 
+def _start_square_mission(sim):
+    """Upload missions/square_10m.plan, AUTO.MISSION, arm: the flight begins."""
+    plan = load_mission_file("missions/square_10m.plan")
+    _ready(sim)
+    sim.upload(tuple(plan.mission))
+    sim.run_for(0.1)
+    sim.command(SET_MODE, 1.0, 4.0, 4.0)
+    sim.run_for(0.1)
+    sim.command(ARM, 1.0)
+    return plan
+
+
 def test_square_mission_then_rtl_lands_home_and_disarms():
     sim = Simulation(SimOptions(seed=3, params={"RTL_RETURN_ALT": 12.0, "MIS_TAKEOFF_ALT": 10.0}))
     try:
-        plan = load_mission_file("missions/square_10m.plan")
-        _ready(sim)
-        sim.upload(tuple(plan.mission))
-        sim.run_for(0.1)
-        sim.command(SET_MODE, 1.0, 4.0, 4.0)
-        sim.run_for(0.1)
-        sim.command(ARM, 1.0)
+        plan = _start_square_mission(sim)
         path = _track(sim, 120.0, stop=lambda: _disarmed(sim))
         assert _disarmed(sim), "did not land and disarm by itself"
         corners = [np.array(sim.projection.to_ned(it.x * 1e-7, it.y * 1e-7, sim.projection.ref_alt_m)[:2])
@@ -61,13 +67,7 @@ def test_rotor_lost_at_cruise_returns_level_and_lands_home():
     the current altitude instead of climbing to RTL_RETURN_ALT (60 m) on two saturated rotors."""
     sim = Simulation(SimOptions(seed=4, params={"SYS_FAILURE_EN": 1, "MIS_TAKEOFF_ALT": 10.0}))
     try:
-        plan = load_mission_file("missions/square_10m.plan")
-        _ready(sim)
-        sim.upload(tuple(plan.mission))
-        sim.run_for(0.1)
-        sim.command(SET_MODE, 1.0, 4.0, 4.0)
-        sim.run_for(0.1)
-        sim.command(ARM, 1.0)
+        plan = _start_square_mission(sim)
         assert sim.run_until(lambda: np.linalg.norm(sim.bus.latest(GroundTruth).v_N[:2]) > 4.0, 40)
         sim.command(INJECT_FAILURE, 101.0, 1.0, 4.0)  # SYSTEM_MOTOR, OFF, motor 4
         truth = []
