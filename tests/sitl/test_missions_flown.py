@@ -67,7 +67,7 @@ def test_rotor_lost_at_cruise_returns_level_and_lands_home():
     the current altitude instead of climbing to RTL_RETURN_ALT (60 m) on two saturated rotors."""
     sim = Simulation(SimOptions(seed=4, params={"SYS_FAILURE_EN": 1, "MIS_TAKEOFF_ALT": 10.0}))
     try:
-        plan = _start_square_mission(sim)
+        _start_square_mission(sim)
         assert sim.run_until(lambda: np.linalg.norm(sim.bus.latest(GroundTruth).v_N[:2]) > 4.0, 40)
         sim.command(INJECT_FAILURE, 101.0, 1.0, 4.0)  # SYSTEM_MOTOR, OFF, motor 4
         truth = []
