@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from flightstack.lib.ekf import Estimator, EstimatorConfig
-from flightstack.lib.ekf.reference_motion import CoordinatedTurnMotion
+from sitl.reference_motion import CoordinatedTurnMotion
 from flightstack.lib.geo import LocalProjection
 from flightstack.topics import SensorGps
 

@@ -1,9 +1,10 @@
 """MAV_CMD_INJECT_FAILURE decoded once: which motors or which sensor, and what happens to them.
 
 The commander decodes a command to accept or refuse it; the SITL (plant effectiveness,
-sensor dropout) and the failure detector (motor stop mask) decode the FailureInjection the
-commander published with the same function, so the three can never read a command
-differently. Instance 0 means all units of that kind, otherwise it is 1-based.
+sensor dropout) decodes the FailureInjection the commander published with the same function,
+so the two can never read a command differently. Nothing in the flight software reads an
+injection: the failure detector must find a lost rotor from the IMU. Instance 0 means all
+units of that kind, otherwise it is 1-based.
 """
 from __future__ import annotations
 

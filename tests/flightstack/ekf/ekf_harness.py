@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flightstack.lib.ekf import Estimator, EstimatorConfig
-from flightstack.lib.ekf.reference_motion import attitude_error_deg
+from sitl.reference_motion import attitude_error_deg
 from flightstack.lib.geo import LocalProjection
 from sitl.sensors import SensorConfig, SensorSuite
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from ekf_harness import fly
 
-from flightstack.lib.ekf.reference_motion import CoordinatedTurnMotion, HoverMotion, YawSpinMotion
+from sitl.reference_motion import CoordinatedTurnMotion, HoverMotion, YawSpinMotion
 from flightstack.lib.rotation import quat_to_euler
 from flightstack.topics import SensorGps
 

@@ -8,7 +8,7 @@ from filterpy.kalman import KalmanFilter
 
 from flightstack.lib.ekf import Estimator, EstimatorConfig, InertialEkf
 from flightstack.lib.ekf.filter import N_STATES
-from flightstack.lib.ekf.reference_motion import AnalyticMotion, HoverMotion
+from sitl.reference_motion import AnalyticMotion, HoverMotion
 from flightstack.lib.rotation import euler_to_quat, quat_multiply, quat_to_dcm
 from flightstack.topics import JointEncoders, SensorBaro, SensorGps, SensorImu, SensorMag
 

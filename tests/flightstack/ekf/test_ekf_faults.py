@@ -5,7 +5,7 @@ import numpy as np
 from ekf_harness import fly
 
 from flightstack.lib.ekf import EstimatorConfig
-from flightstack.lib.ekf.reference_motion import HoverMotion
+from sitl.reference_motion import HoverMotion
 from flightstack.topics import JointEncoders, SensorBaro, SensorGps, SensorImu, SensorMag
 
 OUTLIER_US = 8_000_000

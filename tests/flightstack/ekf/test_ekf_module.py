@@ -4,7 +4,7 @@ from ekf_harness import PROJ
 
 from flightstack.bus import Bus
 from flightstack.lib.ekf import EstimatorConfig
-from flightstack.lib.ekf.reference_motion import HoverMotion, attitude_error_deg
+from sitl.reference_motion import HoverMotion, attitude_error_deg
 from flightstack.model.m4 import NOMINAL
 from flightstack.modules.estimator.module import EstimatorModule
 from flightstack.params import ParamStore

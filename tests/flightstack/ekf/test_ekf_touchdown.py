@@ -6,7 +6,7 @@ import numpy as np
 from ekf_harness import fly
 
 from flightstack.lib.commander.land_detector import LandDetector, LandDetectorInput
-from flightstack.lib.ekf.reference_motion import raised_cosine
+from sitl.reference_motion import raised_cosine
 from flightstack.lib.rotation import euler_to_quat
 from flightstack.topics import GroundTruth, SensorImu, VehicleLandDetected
 
