@@ -29,11 +29,15 @@ def cmd_campaign(a) -> int:
     if a.workers is not None and a.workers < 1:
         raise ValueError("--workers must be at least 1")
     old = signal.signal(signal.SIGTERM, _on_sigterm)
+    # Ctrl-C stops the campaign and keeps the finished rows, even when started from a shell
+    # that hands its background jobs SIGINT ignored (Python then installs no handler).
+    old_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         s = run_campaign(a.file, out_dir=a.out, workers=a.workers, ray_address=a.ray,
                          retry_errors=a.retry_errors, progress=not a.quiet, runner=a.runner)
     finally:
         signal.signal(signal.SIGTERM, old)
+        signal.signal(signal.SIGINT, old_int)
     if a.json:
         print(json.dumps(s, indent=1))
         return 0
