@@ -150,7 +150,9 @@ class FailureDetector:
         eta = np.clip(self.estimator.eta, 0.0, 1.0)
         for loss in sudden:
             self.isolator.flag(loss.rotor, now_us)
-        events: list[IsolationEvent] = self.isolator.step(now_us, eta, enabled=self.learning and c.act_enabled)
+        std = np.sqrt(np.maximum(np.diag(self.estimator.P), 0.0))
+        events: list[IsolationEvent] = self.isolator.step(now_us, eta, enabled=self.learning and c.act_enabled,
+                                                          std=std)
         for e in events:
             texts.append(StatusText(now_us, e.text, e.severity))
         mask = self.isolator.mask if c.act_enabled else 0

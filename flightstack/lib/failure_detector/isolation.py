@@ -1,6 +1,7 @@
 """Isolation: turn per-rotor effectiveness estimates into failure flags and STATUSTEXTs.
 
-A rotor is flagged when its estimate stays below `threshold` for `trigger_s`; the flag
+A rotor is flagged when its estimate stays below `threshold` for `trigger_s`, with
+confidence (estimate + `confidence_k` std below it); the flag
 clears after `clear_s` above threshold + `clear_margin`. The operator message waits for the
 estimate to settle (or `announce_max_s`) so it names the loss, e.g.
 "Motor 4 failure detected (66 % loss)", and is repeated when the loss grows by
@@ -27,6 +28,8 @@ class IsolationConfig:
     settle_s: float = 0.1
     announce_max_s: float = 0.3
     reannounce_step: float = 0.15
+    confidence_k: float = 2.0  # flag only when estimate + k std is below threshold (a rotor
+    # carrying next to no thrust tells nothing about itself: its estimate wanders, its std grows)
 
 
 @dataclass(frozen=True)
@@ -71,11 +74,14 @@ class RotorFailureIsolator:
         vals = [v for _, v in h]
         return max(vals) - min(vals) < c.settle_band
 
-    def step(self, now_us: int, eta: np.ndarray, enabled: bool = True) -> list[IsolationEvent]:
+    def step(self, now_us: int, eta: np.ndarray, enabled: bool = True,
+             std: np.ndarray | None = None) -> list[IsolationEvent]:
+        """std: the estimate's standard deviation per rotor (None: taken as exact)."""
         c = self.config
         events: list[IsolationEvent] = []
         for i in range(self.n):
             e = float(eta[i])
+            e_hi = e + (c.confidence_k * float(std[i]) if std is not None else 0.0)
             h = self._history[i]
             h.append((now_us, e))
             while h and now_us - h[0][0] > c.settle_s * 1e6:
@@ -84,7 +90,7 @@ class RotorFailureIsolator:
                 self._below_since[i] = self._above_since[i] = None
                 continue
             if not self.flagged[i]:
-                if e < c.threshold:
+                if e_hi < c.threshold:
                     if self._below_since[i] is None:
                         self._below_since[i] = now_us
                     if now_us - self._below_since[i] >= c.trigger_s * 1e6:

@@ -45,7 +45,7 @@ def failure_detector_config(p: ParamStore) -> FailureDetectorConfig:
                           raw_noise_scale=float(g("M4_FD_RAW_NSE")))
     sudden = SuddenLossConfig(g_min=float(g("M4_FD_SUD_G")), loss_min=float(g("M4_FD_SUD_MIN")))
     iso = IsolationConfig(threshold=float(g("M4_FD_EFF_THR")), trigger_s=float(g("M4_FD_TTRI")),
-                          clear_s=float(g("M4_FD_CLR_T")))
+                          clear_s=float(g("M4_FD_CLR_T")), confidence_k=float(g("M4_FD_FLAG_K")))
     att = AttitudeCheckConfig(float(g("FD_FAIL_R")), float(g("FD_FAIL_P")),
                               float(g("FD_FAIL_R_TTRI")), float(g("FD_FAIL_P_TTRI")))
     return FailureDetectorConfig(est, iso, att, sudden, act_enabled=bool(g("FD_ACT_EN")),

@@ -114,3 +114,19 @@ def test_attitude_limits_come_from_parameters():
         bus.publish(VehicleState(k * DT_US, k * DT_US, np.zeros(3), np.zeros(3), q, np.zeros(3)))
         fd.update(k * DT_US)
     assert bus.latest(FailureDetectorStatus).fd_roll
+
+
+def test_an_uncertain_low_estimate_is_not_flagged():
+    """A rotor asked for next to no thrust tells nothing about itself: its estimate may wander
+    below the threshold, but with a wide std it is not a failure until it is sure."""
+    iso = RotorFailureIsolator(4, IsolationConfig())
+    eta = np.array([1.0, 0.72, 1.0, 1.0])
+    t = 0
+    for _ in range(100):  # 0.4 s below threshold, std 0.1: 0.72 + 2 x 0.1 is not below 0.8
+        assert iso.step(t, eta, std=np.array([0.01, 0.1, 0.01, 0.01])) == []
+        t += 4000
+    assert not iso.flagged.any()
+    for _ in range(30):  # the same estimate, now sure of it
+        iso.step(t, eta, std=np.full(4, 0.01))
+        t += 4000
+    assert iso.flagged[1] and not iso.flagged[[0, 2, 3]].any()
