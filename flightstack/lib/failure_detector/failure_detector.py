@@ -32,6 +32,7 @@ class FailureDetectorConfig:
     sudden_var: float = 0.01  # variance given to a rotor's estimate after a sudden loss
     act_enabled: bool = True  # FD_ACT_EN
     min_thrust_to_weight: float = 0.3
+    min_judged_thrust_N: float = 2.0  # a rotor asked for less is not judged by the slow path
 
 
 @dataclass(frozen=True)
@@ -151,8 +152,9 @@ class FailureDetector:
         for loss in sudden:
             self.isolator.flag(loss.rotor, now_us)
         std = np.sqrt(np.maximum(np.diag(self.estimator.P), 0.0))
+        observable = self.estimator.T_applied >= c.min_judged_thrust_N
         events: list[IsolationEvent] = self.isolator.step(now_us, eta, enabled=self.learning and c.act_enabled,
-                                                          std=std)
+                                                          std=std, observable=observable)
         for e in events:
             texts.append(StatusText(now_us, e.text, e.severity))
         mask = self.isolator.mask if c.act_enabled else 0

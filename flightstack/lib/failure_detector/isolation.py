@@ -75,13 +75,16 @@ class RotorFailureIsolator:
         return max(vals) - min(vals) < c.settle_band
 
     def step(self, now_us: int, eta: np.ndarray, enabled: bool = True,
-             std: np.ndarray | None = None) -> list[IsolationEvent]:
-        """std: the estimate's standard deviation per rotor (None: taken as exact)."""
+             std: np.ndarray | None = None, observable: np.ndarray | None = None) -> list[IsolationEvent]:
+        """std: the estimate's standard deviation per rotor (None: taken as exact);
+        observable: rotors carrying enough thrust to be judged (None: all)."""
         c = self.config
         events: list[IsolationEvent] = []
         for i in range(self.n):
             e = float(eta[i])
             e_hi = e + (c.confidence_k * float(std[i]) if std is not None else 0.0)
+            if observable is not None and not observable[i] and not self.flagged[i]:
+                e_hi = max(e_hi, c.threshold)  # asked for next to no thrust: nothing to judge
             h = self._history[i]
             h.append((now_us, e))
             while h and now_us - h[0][0] > c.settle_s * 1e6:

@@ -50,4 +50,5 @@ def failure_detector_config(p: ParamStore) -> FailureDetectorConfig:
                               float(g("FD_FAIL_R_TTRI")), float(g("FD_FAIL_P_TTRI")))
     return FailureDetectorConfig(est, iso, att, sudden, act_enabled=bool(g("FD_ACT_EN")),
                                  min_thrust_to_weight=float(g("M4_FD_MIN_TW")),
+                                 min_judged_thrust_N=float(g("M4_FD_OBS_T")),
                                  sudden_enabled=bool(g("M4_FD_SUD_EN")))

@@ -52,6 +52,8 @@ PARAMS = _RATE + [
     Param("M4_FD_EFF_THR", FLOAT, 0.8, 0.05, 0.99, "", "Effectiveness below which a rotor is flagged failed"),
     Param("M4_FD_TTRI", FLOAT, 0.1, 0.0, 2.0, "s", "Time the effectiveness must stay below threshold to flag"),
     Param("M4_FD_CLR_T", FLOAT, 1.0, 0.0, 30.0, "s", "Time above threshold + 0.1 before a flag clears"),
+    Param("M4_FD_OBS_T", FLOAT, 2.0, 0.0, 50.0, "N",
+          "A rotor asked for less thrust than this is not judged failed by the slow path (unobservable)"),
     Param("M4_FD_FLAG_K", FLOAT, 2.0, 0.0, 10.0, "",
           "Flag a rotor only when its estimate + this many std is below M4_FD_EFF_THR (confidence)"),
     Param("M4_FD_LPF", FLOAT, 8.0, 0.5, 60.0, "Hz", "Low-pass cutoff on the FDI residual signals"),

@@ -130,3 +130,17 @@ def test_an_uncertain_low_estimate_is_not_flagged():
         iso.step(t, eta, std=np.full(4, 0.01))
         t += 4000
     assert iso.flagged[1] and not iso.flagged[[0, 2, 3]].any()
+
+
+def test_a_rotor_asked_for_no_thrust_is_not_judged():
+    iso = RotorFailureIsolator(4, IsolationConfig())
+    eta, std = np.array([1.0, 1.0, 1.0, 0.3]), np.full(4, 0.01)
+    t = 0
+    for _ in range(100):
+        iso.step(t, eta, std=std, observable=np.array([True, True, True, False]))
+        t += 4000
+    assert not iso.flagged.any()
+    for _ in range(30):  # thrust asked again: now the low estimate counts
+        iso.step(t, eta, std=std, observable=np.ones(4, dtype=bool))
+        t += 4000
+    assert iso.flagged[3]
