@@ -42,6 +42,7 @@ ACCEPTED, DENIED, UNSUPPORTED, FAILED = (mav.RESULT_ACCEPTED, mav.RESULT_DENIED,
 CMD_REQUEST_MESSAGE, CMD_REQUEST_PROTOCOL_VERSION, CMD_REQUEST_AUTOPILOT_CAPABILITIES = 512, 519, 520
 CMD_DO_SET_MODE, CMD_DO_SET_MISSION_CURRENT = 176, 224
 INBOUND_BUDGET = 2000  # messages per link per poll; the rest wait for the next poll
+PARAM_RESEND_S = 0.1  # a changed parameter goes out again on every link this much later (wall time)
 STATUSTEXT_LEN = 50
 TLOG_SENT = 3
 # LOG_ENTRY / LOG_DATA per link per loop pass (PX4 bounds each pass of its log handler the
@@ -107,7 +108,7 @@ class MavlinkEndpoint:
         self._tlog = self._open_tlog(tlog)
         self._tlog_owned = isinstance(tlog, str)
         self._wall0_us = int(clock() * 1e6)
-        self._param_changes: list[str] = []
+        self._param_changes: list[tuple[str, float]] = []  # (name, wall time of the change)
         params.observers.append(self._on_param_changed)
         self._subs = {t: bus.subscribe(t, maxlen=256) for t in
                       (VehicleCommandAck, StatusText, Mission, MissionResult)}
@@ -210,7 +211,11 @@ class MavlinkEndpoint:
         self._drain_bus_plans()
         # Changes made before this poll go out now; this poll's wait for the next one (PX4's
         # send_untransmitted on a later pass: MAVSDK's Failure plugin counts on two PARAM_VALUEs).
-        param_due, self._param_changes = self._param_changes, []
+        # The re-send waits PARAM_RESEND_S of wall time too: a client still busy with the echo
+        # (MAVSDK on a loaded machine) would take a re-send that comes at once as its answer.
+        wall_s = self._clock()
+        param_due = [n for n, t in self._param_changes if wall_s - t >= PARAM_RESEND_S]
+        self._param_changes = [(n, t) for n, t in self._param_changes if wall_s - t < PARAM_RESEND_S]
         for ln in self.links.values():
             for kind, obj, addr in ln.udp.drain(INBOUND_BUDGET):
                 if kind == "bad":
@@ -502,7 +507,7 @@ class MavlinkEndpoint:
                 self._send(other, self._param_msg(value))
 
     def _on_param_changed(self, name, value) -> None:
-        self._param_changes.append(name)
+        self._param_changes.append((name, self._clock()))
 
     def _on_timesync(self, ln, m, addr, now_us):
         if m.tc1 == 0:  # a request: answer with our (simulated) time in ns
