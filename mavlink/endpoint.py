@@ -213,7 +213,7 @@ class MavlinkEndpoint:
         # send_untransmitted on a later pass: MAVSDK's Failure plugin counts on two PARAM_VALUEs).
         # The re-send waits PARAM_RESEND_S of wall time too: a client still busy with the echo
         # (MAVSDK on a loaded machine) would take a re-send that comes at once as its answer.
-        wall_s = self._clock()
+        wall_s = ctx.wall_us * 1e-6  # the poll's one clock read
         param_due = [n for n, t in self._param_changes if wall_s - t >= PARAM_RESEND_S]
         self._param_changes = [(n, t) for n, t in self._param_changes if wall_s - t < PARAM_RESEND_S]
         for ln in self.links.values():
@@ -507,7 +507,7 @@ class MavlinkEndpoint:
                 self._send(other, self._param_msg(value))
 
     def _on_param_changed(self, name, value) -> None:
-        self._param_changes.append((name, self._clock()))
+        self._param_changes.append((name, self.ctx.wall_us * 1e-6))
 
     def _on_timesync(self, ln, m, addr, now_us):
         if m.tc1 == 0:  # a request: answer with our (simulated) time in ns
