@@ -62,13 +62,13 @@ def test_square_mission_then_rtl_lands_home_and_disarms():
 
 
 def test_rotor_lost_at_cruise_returns_level_and_lands_home():
-    """A complete loss of rotor 4 on the first leg at 5 m/s, detected by the stack (never told):
-    the envelope leaves ~5 % thrust margin, so the mission slows down and the final RTL returns at
+    """A complete loss of rotor 4 on the first leg at cruise (above 3 m/s: the 10 m leg's peak is
+    about 3.7 m/s), detected by the stack (never told): the envelope leaves ~5 % thrust margin, so the mission slows down and the final RTL returns at
     the current altitude instead of climbing to RTL_RETURN_ALT (60 m) on two saturated rotors."""
     sim = Simulation(SimOptions(seed=4, params={"SYS_FAILURE_EN": 1, "MIS_TAKEOFF_ALT": 10.0}))
     try:
         _start_square_mission(sim)
-        assert sim.run_until(lambda: np.linalg.norm(sim.bus.latest(GroundTruth).v_N[:2]) > 4.0, 40)
+        assert sim.run_until(lambda: np.linalg.norm(sim.bus.latest(GroundTruth).v_N[:2]) > 3.0, 40)
         sim.command(INJECT_FAILURE, 101.0, 1.0, 4.0)  # SYSTEM_MOTOR, OFF, motor 4
         truth = []
         end = sim.now_us + 120_000_000
