@@ -165,7 +165,7 @@ class NmpcPlan:
 
     timestamp_us: int
     timestamp_sample_us: int  # time of the state the plan started from
-    T: np.ndarray  # planned rotor thrusts now [4], N
+    T: np.ndarray  # thrust each rotor must deliver now [4], N (the mixer makes it commands)
     phi_acc: np.ndarray  # sagittal joint accelerations now [4], rad/s^2
     psi_acc: np.ndarray  # frontal joint accelerations now [4], rad/s^2
     dt_s: float = 0.05  # horizon step
@@ -173,7 +173,7 @@ class NmpcPlan:
     w_B: np.ndarray = field(default_factory=lambda: _EMPTY)  # predicted body rates [N+1, 3]
     euler: np.ndarray = field(default_factory=lambda: _EMPTY)  # predicted roll, pitch, yaw [N+1, 3]
     p_N: np.ndarray = field(default_factory=lambda: _EMPTY)  # predicted position, NED, m [N+1, 3]
-    T_plan: np.ndarray = field(default_factory=lambda: _EMPTY)  # planned thrusts [N, 4]
+    T_plan: np.ndarray = field(default_factory=lambda: _EMPTY)  # planned delivered thrusts [N, 4]
     phi_plan: np.ndarray = field(default_factory=lambda: _EMPTY)  # predicted sagittal angles [N+1, 4]
     psi_plan: np.ndarray = field(default_factory=lambda: _EMPTY)  # predicted frontal angles [N+1, 4]
     status: int = 0  # 0 ok, 1 max iterations, 2 failed (held previous plan), 3 bad input
@@ -181,9 +181,6 @@ class NmpcPlan:
     cost: float = 0.0
     iterations: int = 0
     failed_count: int = 0
-    # Rotor effectiveness the plan assumed (its model delivers eta * T); the mixer demands the
-    # wrench B @ (eta * T). Ones when the NMPC ignores failures.
-    eta: np.ndarray = field(default_factory=lambda: np.ones(4))
 
 
 @dataclass(frozen=True)
@@ -215,6 +212,7 @@ class ControlAllocatorStatus:
     ok: bool = True
     handled_motor_failure_mask: int = 0  # rotors removed from allocation (PX4 name), bit i = rotor i+1
     rejected_count: int = 0  # ticks whose non-finite demand or joint measurement was refused (output held)
+    thrust_delivered_N: np.ndarray = _z(4)  # what the allocation expects each rotor to deliver, N
 
 
 @dataclass(frozen=True)

@@ -357,15 +357,20 @@ class GcsClient:
         else:
             raw = struct.pack("<f", float(value))
         since = len(self.statustexts)
+        want = struct.unpack("<i" if ptype == MAV.MAV_PARAM_TYPE_INT32 else "<f", raw)[0]
+        got = None
         for _ in range(self.retries):
+            # Every link hears each change once more a little later (as from PX4): a PARAM_VALUE
+            # with another value may be that, not the answer, so a mismatch is asked again and
+            # the set counts as refused only when every answer keeps the old value.
             self.conn.mav.send(ParamSetRaw(self.target_system, self.target_component, name.encode(), raw, ptype))
             m = self._param_msg(name, self.timeout_s)
             if m is None:
                 continue
             got = self.param_value(m)
-            want = struct.unpack("<i" if ptype == MAV.MAV_PARAM_TYPE_INT32 else "<f", raw)[0]
             if got == want:
                 return got
+        if got is not None:
             raise GcsRefused(f"{name} = {value} refused, still {got}{self._reason(since)}", 2)
         raise GcsTimeout(f"parameter {name}: no PARAM_VALUE echo after {self.retries} tries")
 

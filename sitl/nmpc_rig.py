@@ -31,6 +31,14 @@ def vehicle_state(gt, now_us: int) -> VehicleState:
                         phi_rate=gt.phi_rate, psi_rate=gt.psi_rate)
 
 
+def _commands(T_delivered: np.ndarray, eff: np.ndarray | None) -> np.ndarray:
+    """Commands that deliver T on rotors of effectiveness eff (a dead rotor is asked for 0)."""
+    if eff is None:
+        return T_delivered
+    e = np.clip(np.asarray(eff, dtype=float), 0.0, 1.0)
+    return np.where(e > 0.05, T_delivered / np.where(e > 0.05, e, 1.0), 0.0)
+
+
 @dataclass
 class Flight:
     """Per-NMPC-tick records of one closed-loop flight."""
@@ -53,8 +61,9 @@ def closed_loop(controller: NmpcController, articulation: str = "full", rotor: i
                 shadows: tuple = (), shadow_every: int = 10, reference: ReferenceTrajectory | None = None,
                 collocate_s: float | None = None) -> Flight:
     """Hover at HOVER_P_N on the pybullet plant, lose `lost_fraction` of rotor `rotor`
-    (1-based) at t_fault_s. The NMPC flies on the true state; the plant gets NmpcPlan.T as
-    motor commands (no mixer) and the plan's joint accelerations. With tell_effectiveness the
+    (1-based) at t_fault_s. The NMPC flies on the true state; the plant gets NmpcPlan.T (the
+    delivered thrust planned) as motor commands, divided by the true effectiveness when the
+    controller is told it (the rig's whole mixer), and the plan's joint accelerations. With tell_effectiveness the
     controller is given the true effectiveness (GroundTruth.effectiveness). `shadows` are
     extra controllers solving the same states every `shadow_every` ticks (timing only).
     collocate_s: hand the NMPC the reference collocated from the current state over that
@@ -88,7 +97,8 @@ def closed_loop(controller: NmpcController, articulation: str = "full", rotor: i
                         sh.step(now_us, st, ref, eff, True)
                         shadow_ms[i].append(1e3 * (time.thread_time() - t1))
                 tick += 1
-                plant.set_motor_thrusts(plan.T)
+                # the plan is delivered thrust; told the effectiveness, the rig commands it
+                plant.set_motor_thrusts(_commands(plan.T, eff))
                 plant.set_joint_accelerations(plan.phi_acc, plan.psi_acc)
                 flight.t_s.append(now_us * 1e-6)
                 flight.p_N.append(np.array(gt.p_N))

@@ -75,7 +75,7 @@ def _alloc(m, c):
     tq, f = m.unallocated_torque_B.tolist(), m.unallocated_force_B.tolist()
     return (max(map(abs, tq)) < 1e-3, max(map(abs, f)) < 1e-3, *tq, *f,
             *(int(s) for s in m.saturated), m.fallback_count, m.handled_motor_failure_mask,
-            m.rejected_count)
+            m.rejected_count, *m.thrust_delivered_N.tolist())
 
 
 _LPOS = ("float x;float y;float z;float vx;float vy;float vz;float ax;float ay;float az;"
@@ -140,8 +140,8 @@ TOPICS: tuple[LoggedTopic, ...] = (
       "uint32_t failed_count;float dt_s",
       lambda m, c: (m.timestamp_sample_us, m.solve_time_us, m.status, m.cost, m.iterations,
                     m.failed_count, m.dt_s)),
-    L(t.NmpcPlan, "nmpc_setpoint", "float[4] thrust;float[4] phi_acc;float[4] psi_acc;float[4] eta",
-      lambda m, c: (*m.T.tolist(), *m.phi_acc.tolist(), *m.psi_acc.tolist(), *m.eta.tolist())),
+    L(t.NmpcPlan, "nmpc_setpoint", "float[4] thrust_delivered;float[4] phi_acc;float[4] psi_acc",
+      lambda m, c: (*m.T.tolist(), *m.phi_acc.tolist(), *m.psi_acc.tolist())),
     L(t.JointCommand, "joint_setpoint", "float[4] phi_acc;float[4] psi_acc",
       lambda m, c: (*m.phi_acc.tolist(), *m.psi_acc.tolist())),
     L(t.ActuatorMotors, "actuator_motors", "float[4] control;float[4] thrust",
@@ -151,7 +151,7 @@ TOPICS: tuple[LoggedTopic, ...] = (
     L(t.ControlAllocatorStatus, "control_allocator_status",
       "bool torque_setpoint_achieved;bool thrust_setpoint_achieved;float[3] unallocated_torque;"
       "float[3] unallocated_thrust;int8_t[4] actuator_saturation;uint32_t fallback_count;"
-      "uint16_t handled_motor_failure_mask;uint32_t rejected_count", _alloc),
+      "uint16_t handled_motor_failure_mask;uint32_t rejected_count;float[4] thrust_delivered", _alloc),
     L(t.FailureDetectorStatus, "failure_detector_status",
       "bool fd_roll;bool fd_pitch;bool fd_motor;uint16_t motor_failure_mask;"
       "float[4] effectiveness",

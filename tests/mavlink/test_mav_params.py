@@ -105,3 +105,16 @@ def test_c_cast_int_from_plain_pymavlink(running):
     c.connect(5)
     c.conn.mav.param_set_send(1, 1, b"SYS_FAILURE_EN", 1.0, 9)
     assert running.run_until(lambda: running.params.get("SYS_FAILURE_EN") == 1, 3)
+
+
+def test_back_to_back_sets_are_not_mistaken_for_refusals(running):
+    """Each change is heard once more on every link a little after its echo; a client setting the
+    same parameter again at once may read that late copy first. It is not a refusal."""
+    c = running.client()
+    c.connect(5)
+    for value in (3.5, 2.5, 4.0, 2.0, 3.0, 2.5):
+        assert c.param_set("MIS_TAKEOFF_ALT", value) == value
+        assert c.param_get("MIS_TAKEOFF_ALT") == value
+        with pytest.raises(GcsRefused):
+            c.param_set("MIS_TAKEOFF_ALT", -5.0)
+    assert running.params.get("MIS_TAKEOFF_ALT") == 2.5

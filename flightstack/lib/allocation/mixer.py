@@ -2,10 +2,12 @@
 
     B_c      = effectiveness about the centre of mass at the measured joint angles (the
                shared posture term, lib/allocation/posture.py)
-    wrench   = B_c (eta_plan * T_plan) + [rate-loop corrective torque; 0]
-    t        = allocate(B_c, wrench, 0 <= t <= eta_alloc T_max, near eta_plan * T_plan)
+    wrench   = B_c t_plan + [rate-loop corrective torque; 0]   (t_plan: the delivered thrust planned)
+    t        = allocate(B_c, wrench, 0 <= t <= eta_alloc T_max, near t_plan)
     T_cmd    = t / eta_alloc                     (commands, what the ESCs are asked for)
 
+This is the one place delivered thrust becomes commands: the plan carries delivered thrust, and
+ControlAllocatorStatus.thrust_delivered_N carries t back for whoever needs what was delivered.
 eta_alloc follows CA_FAILURE_MODE: 0 all ones, 1 flagged rotors removed (PX4), 2 the
 estimated effectiveness (rotors below eta_min removed). Removed rotors (not stopped ones) get
 a small probe thrust so the failure detector keeps seeing whether they work. A non-finite
@@ -183,7 +185,7 @@ class Mixer:
         self._unallocated_tau = alloc.unallocated[0:3]
         out = motor_outputs(T_cmd, T_max, True, stopped, c.pwm)
         return self._outputs(now_us, out, alloc.unallocated[0:3], alloc.unallocated[3:6], alloc.saturated,
-                             True, handled, joints, wrench, rate_tau)
+                             True, handled, joints, wrench, rate_tau, delivered=alloc.t)
 
     def _hold(self, now_us, T_max, stopped, handled, joints) -> MixerOutputs:
         self.rejected_count += 1
@@ -199,12 +201,9 @@ class Mixer:
             return cached[1]
         n = N_ROTORS
         T_max = self.model.limits.thrust_max_N
-        eta_plan = np.asarray(getattr(plan, "eta", np.ones(n)), dtype=float)
-        if eta_plan.shape != (n,) or not _finite(eta_plan):
-            eta_plan = np.ones(n)
         T_plan = np.asarray(plan.T, dtype=float)
         ok = T_plan.shape == (n,) and _finite(T_plan)
-        t_plan = np.minimum(np.maximum(eta_plan * T_plan, 0.0), T_max) if ok else None
+        t_plan = np.minimum(np.maximum(T_plan, 0.0), T_max) if ok else None
         lim = self.model.limits.joint_acc_max_rad_s2
 
         def clamp(a):
@@ -224,9 +223,11 @@ class Mixer:
         _, _, phi_acc, psi_acc = self._terms_of(plan)
         return JointCommand(now_us, phi_acc, psi_acc)
 
-    def _outputs(self, now_us, out, un_tau, un_force, sat, ok, handled, joints, wrench, rate_tau) -> MixerOutputs:
+    def _outputs(self, now_us, out, un_tau, un_force, sat, ok, handled, joints, wrench, rate_tau,
+                 delivered=None) -> MixerOutputs:
         motors = ActuatorMotors(now_us, out.T, out.control, out.pwm_us)
         status = ControlAllocatorStatus(now_us, np.asarray(un_tau, float), np.asarray(un_force, float),
                                         np.asarray(sat, bool), self.allocator.fallback_count, ok, handled,
-                                        self.rejected_count)
+                                        self.rejected_count,
+                                        np.zeros(N_ROTORS) if delivered is None else np.asarray(delivered, float))
         return MixerOutputs(motors, status, joints, wrench, rate_tau)

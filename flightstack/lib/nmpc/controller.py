@@ -73,7 +73,6 @@ class NmpcController:
         self.bad_input_count = 0
         self._last: SolveResult | None = None
         self._last_t_us: int | None = None
-        self._last_eta = np.ones(4)
         self._last_plan: NmpcPlan | None = None
         self._prev_t_us: int | None = None
         self._hold: tuple[np.ndarray, float] | None = None
@@ -98,10 +97,10 @@ class NmpcController:
                         phi_acc=np.zeros(4), psi_acc=np.zeros(4), dt_s=self.cfg.dt_s,
                         failed_count=self.failed_count)
 
-    def _plan(self, now_us: int, sample_us: int, res: SolveResult, eta: np.ndarray, status: int,
+    def _plan(self, now_us: int, sample_us: int, res: SolveResult, status: int,
               k0: int = 0, solve_time_us: int = 0) -> NmpcPlan:
-        """The OCP plans delivered thrust; the topic carries commands T and the effectiveness
-        eta they assume (delivered = eta * T, as the mixer reads it)."""
+        """The OCP plans delivered thrust and the topic carries it as planned: the mixer is
+        the one place that turns delivered thrust into commands."""
         L, N = self.ocp.L, self.ocp.N
         X, U = res.X, res.U
         k0 = min(k0, N - 1)
@@ -109,8 +108,7 @@ class NmpcController:
         psi_acc = u0[L.psi_acc] if L.full else np.zeros(4)
         t_nodes = now_us + np.round(1e6 * (self.ocp.t_nodes - self.ocp.t_nodes[k0])).astype(np.int64)
         T_max = self.cfg.limits.thrust_max_N
-        inv = np.where(eta > 0.0, 1.0 / np.where(eta > 0.0, eta, 1.0), 0.0)
-        T_plan = np.clip(U[:, L.T] * inv, 0.0, T_max)
+        T_plan = np.clip(U[:, L.T], 0.0, T_max)
         return NmpcPlan(
             timestamp_us=now_us, timestamp_sample_us=sample_us,
             T=T_plan[k0].copy(), phi_acc=u0[L.phi_acc].copy(), psi_acc=np.asarray(psi_acc, dtype=float).copy(),
@@ -118,13 +116,7 @@ class NmpcController:
             T_plan=T_plan, phi_plan=X[:, L.phi].copy(),
             psi_plan=X[:, L.psi].copy() if L.full else np.zeros((N + 1, 4)),
             status=status, solve_time_us=int(solve_time_us), cost=float(res.cost),
-            iterations=int(res.iterations), failed_count=self.failed_count, eta=eta.copy())
-
-    def _eta_assumed(self, eta_est: np.ndarray | None) -> np.ndarray:
-        if eta_est is None:
-            return np.ones(4)
-        e = np.clip(eta_est, 0.0, 1.0)
-        return np.where(e < self.cfg.dead_rotor_eta, 0.0, e)
+            iterations=int(res.iterations), failed_count=self.failed_count)
 
     def _held(self, now_us: int, sample_us: int, status: int) -> NmpcPlan:
         """The last good plan, advanced to now (or zero thrust if there is none)."""
@@ -132,15 +124,15 @@ class NmpcController:
             return replace(self._zero_plan(now_us, sample_us), status=status)
         age = (now_us - self._last_t_us) * 1e-6
         k = int(np.searchsorted(self.ocp.t_nodes, age, side="right") - 1)
-        return self._plan(now_us, sample_us, self._last, self._last_eta, status, k0=max(k, 0))
+        return self._plan(now_us, sample_us, self._last, status, k0=max(k, 0))
 
     # ---- the tick ------------------------------------------------------------------------
     def step(self, now_us: int, state: VehicleState | None, reference: ReferenceTrajectory | None,
              effectiveness: np.ndarray | None = None, armed: bool = True,
              applied_T: np.ndarray | None = None, landed: bool = False) -> NmpcPlan:
         """applied_T: the thrust the NMPC should believe was delivered since the last tick
-        (motor commands x assumed effectiveness), for the disturbance observer; default the
-        plan's own. landed: ground contact, where the observer would integrate the ground's
+        (the allocation's, ControlAllocatorStatus.thrust_delivered_N), for the disturbance
+        observer; default the plan's own. landed: ground contact, where the observer would integrate the ground's
         reaction as a disturbance: it is reset instead."""
         sample_us = state.timestamp_sample_us if state is not None else now_us
         if not armed:
@@ -193,9 +185,8 @@ class NmpcController:
         if ok and not late:
             # inputs leave here inside their bounds, whatever the solver tolerances did
             np.clip(res.U, lbu, ubu, out=res.U)
-            eta_used = self._eta_assumed(eta)
-            self._last, self._last_t_us, self._last_eta = res, now_us, eta_used
-            plan = self._plan(now_us, sample_us, res, eta_used, res.status, solve_time_us=solve_us)
+            self._last, self._last_t_us = res, now_us
+            plan = self._plan(now_us, sample_us, res, res.status, solve_time_us=solve_us)
         else:
             self.failed_count += 1
             plan = self._held(now_us, sample_us, STATUS_HELD)

@@ -75,7 +75,7 @@ class DisturbanceObserver:
     def applied(self, now_us: int, x: np.ndarray, plan, P: np.ndarray) -> None:
         L = self.ocp.L
         u = np.zeros(self.ocp.nu)
-        u[L.T] = np.asarray(plan.eta) * plan.T  # delivered thrust
+        u[L.T] = plan.T  # delivered thrust
         u[L.phi_acc] = plan.phi_acc
         if L.full:
             u[L.psi_acc] = plan.psi_acc

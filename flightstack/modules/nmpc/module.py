@@ -5,9 +5,8 @@ The maths is flightstack.lib.nmpc.controller.
 Effectiveness: FailureDetectorStatus.effectiveness (eta) is the one source; two knobs read it.
 M4_NMPC_FAULT chooses what the NMPC plans with: 0 nothing (all rotors healthy), 1 eta (each
 rotor's delivered thrust bounded by eta T_max, 0 below eta 0.05), 2 a disturbance wrench it
-estimates itself. The plan is delivered thrust; it is published as commands T = delivered /
-eta_used with eta_used beside them. CA_FAILURE_MODE chooses how the mixer turns delivered
-thrust back into commands: 0 as if healthy, 1 flagged rotors removed, 2 eta (rotors below
+estimates itself. The plan is delivered thrust, published as it is. CA_FAILURE_MODE chooses
+how the mixer, the one place that does it, turns delivered thrust into commands: 0 as if healthy, 1 flagged rotors removed, 2 eta (rotors below
 M4_CA_ETA_MIN removed). So with M4_NMPC_FAULT 0 and CA_FAILURE_MODE 2 the mixer alone
 compensates; with 1 and 0 the plan avoids a weak rotor but its commands are not scaled up; a
 rotor with eta between 0.05 and M4_CA_ETA_MIN is planned by the NMPC and removed by the mixer,
@@ -16,14 +15,13 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-import numpy as np
 
 from flightstack.bus import Bus
 from flightstack.lib.nmpc import config as nmpc_config
 from flightstack.lib.nmpc.controller import NmpcController
 from flightstack.model.m4 import M4Model
 from flightstack.params import ParamStore
-from flightstack.topics import (ActuatorMotors, ArmingState, FailureDetectorStatus, NmpcPlan,
+from flightstack.topics import (ArmingState, ControlAllocatorStatus, FailureDetectorStatus, NmpcPlan,
                                 ReferenceTrajectory, VehicleLandDetected, VehicleState, VehicleStatus)
 
 # M4_NMPC_FAULT -> fault_info. "effectiveness + observer" (config.disturbance_observer) is
@@ -52,7 +50,7 @@ def config_from_params(params: ParamStore, articulation: str | None = None) -> n
 class NmpcModule:
     name = "nmpc"
     rate_hz = 100.0
-    reads = (VehicleState, ReferenceTrajectory, FailureDetectorStatus, VehicleStatus, ActuatorMotors,
+    reads = (VehicleState, ReferenceTrajectory, FailureDetectorStatus, VehicleStatus, ControlAllocatorStatus,
              VehicleLandDetected)
     writes = (NmpcPlan,)
 
@@ -88,9 +86,9 @@ class NmpcModule:
         armed = vs is not None and vs.arming_state == ArmingState.ARMED
         fd = b.latest(FailureDetectorStatus)
         applied = None
-        motors = b.latest(ActuatorMotors)
-        if self.controller.observer is not None and motors is not None and self.last_plan is not None:
-            applied = np.asarray(motors.T, dtype=float) * self.last_plan.eta  # delivered, as believed
+        alloc = b.latest(ControlAllocatorStatus)
+        if self.controller.observer is not None and alloc is not None:
+            applied = alloc.thrust_delivered_N  # delivered, as the mixer believes it
         ld = b.latest(VehicleLandDetected)
         landed = ld is not None and (ld.landed or ld.maybe_landed)
         plan = self.controller.step(now_us, b.latest(VehicleState), b.latest(ReferenceTrajectory),

@@ -22,12 +22,11 @@ def _state(now, phi=None, psi=None, w=None):
                         psi=np.zeros(4) if psi is None else np.asarray(psi, float))
 
 
-def _plan(now, T=None, w_ref=(0, 0, 0), phi_acc=None, psi_acc=None, eta=None):
+def _plan(now, T=None, w_ref=(0, 0, 0), phi_acc=None, psi_acc=None):
     T = np.full(4, HOVER_T) if T is None else np.asarray(T, float)
-    extra = {} if eta is None else {"eta": np.asarray(eta, float)}
     return NmpcPlan(now, now, T, np.zeros(4) if phi_acc is None else np.asarray(phi_acc, float),
                     np.zeros(4) if psi_acc is None else np.asarray(psi_acc, float), 0.05,
-                    np.array([now, now + 1_000_000]), np.vstack([w_ref, w_ref]).astype(float), **extra)
+                    np.array([now, now + 1_000_000]), np.vstack([w_ref, w_ref]).astype(float))
 
 
 class Timeline:
@@ -182,17 +181,19 @@ def test_failure_mode_chooses_how_estimates_shape_allocation(mode):
         assert s.handled_motor_failure_mask == 0
 
 
-def test_plan_effectiveness_sets_the_demanded_wrench():
-    """An NMPC that planned with eta (its ROM delivers eta*T) asks for B @ (eta*T)."""
+def test_plan_is_delivered_thrust_and_the_mixer_divides_once():
+    """The plan carries the thrust each rotor must deliver; the mixer, the one place that turns
+    delivered thrust into commands, divides by the estimate once and reports what it expects."""
     tl = Timeline({"CA_FAILURE_MODE": 2})
     tl.arm()
     eta = np.array([1.0, 1.0, 1.0, 0.5])
-    T = np.array([14.0, 15.0, 14.5, 29.0])
+    delivered = np.array([14.0, 15.0, 14.5, 14.5])
     tl.bus.publish(_state(tl.now))
-    tl.bus.publish(_plan(tl.now, T=T, eta=eta))
+    tl.bus.publish(_plan(tl.now, T=delivered))
     tl.bus.publish(FailureDetectorStatus(tl.now, eta, 0, False, False))
     m, s, _ = tl.tick()
-    np.testing.assert_allclose(m.T, T, atol=1e-7)  # same view of the rotors: the plan itself
+    np.testing.assert_allclose(m.T, delivered / eta, atol=1e-7)  # rotor 4 asked for 29 N
+    np.testing.assert_allclose(s.thrust_delivered_N, delivered, atol=1e-7)
 
 
 def test_agile_model_and_parameter_changes():

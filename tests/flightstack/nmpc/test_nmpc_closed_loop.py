@@ -29,7 +29,6 @@ def assert_inputs_within_limits(flight, cfg):
     for p in flight.plans:
         for T in (p.T, p.T_plan):
             assert np.all(T >= lim.thrust_min_N - 1e-9) and np.all(T <= lim.thrust_max_N + 1e-9)
-        assert np.all(p.eta * p.T <= lim.thrust_max_N * p.eta + 1e-9)
         for a in (p.phi_acc, p.psi_acc):
             assert np.all(np.abs(a) <= lim.joint_acc_max_rad_s2 + 1e-9)
         assert np.all(np.isfinite(p.T)) and np.all(np.isfinite(p.phi_acc)) and np.all(np.isfinite(p.psi_acc))
@@ -48,9 +47,9 @@ def test_full_articulation_stops_the_spin_after_rotor_loss(full_ctrl, rotor):
     assert e["altitude_loss_m"] <= 0.3
     assert e["max_tilt_deg"] < 20.0
     assert e["max_pos_err_m"] < 0.5
-    # the plan told the motors that rotor `rotor` is gone (eta = 0, commanded 0)
+    # the plan asks nothing of rotor `rotor` (told it is gone: bound 0 N)
     last = fl.plans[-1]
-    assert last.eta[rotor - 1] == 0.0 and last.T[rotor - 1] == 0.0
+    assert last.T[rotor - 1] == 0.0 and np.all(last.T_plan[:, rotor - 1] == 0.0)
     assert sum(p.status == 2 for p in fl.plans) == 0
     assert_inputs_within_limits(fl, full_ctrl.cfg)
 

@@ -61,15 +61,14 @@ def test_failure_detector_effectiveness_reaches_the_plan(setup):
         bus.publish(vstate(t))
         mod.update(t)
     p = bus.latest(NmpcPlan)
-    assert p.eta[3] == 0.0 and p.T[3] == 0.0 and p.eta[2] == 0.5
-    delivered = p.eta * p.T  # what the plan expects the rotors to produce
-    assert delivered[2] <= 0.5 * NOMINAL.limits.thrust_max_N + 1e-9 and delivered[3] == 0.0
+    # the plan is the thrust each rotor must deliver, inside what the estimate leaves it
+    assert p.T[3] == 0.0 and p.T[2] <= 0.5 * NOMINAL.limits.thrust_max_N + 1e-9
     # with M4_NMPC_FAULT = 0 (the thesis: no fault information) the estimate is ignored
     params.set("M4_NMPC_FAULT", 0, persist=False)
     bus.publish(vstate(320_000))
     mod.update(320_000)
     p = bus.latest(NmpcPlan)
-    assert np.all(p.eta == 1.0) and mod.controller.cfg.fault_info == "none"
+    assert mod.controller.cfg.fault_info == "none" and p.T[3] > 1.0  # a 'dead' rotor planned as healthy
     params.set("M4_NMPC_FAULT", 1, persist=False)
 
 
