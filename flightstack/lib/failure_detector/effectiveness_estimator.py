@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightstack.lib.allocation.effectiveness import cross
 from flightstack.lib.allocation.posture import PostureTerms
+from flightstack.lib.failure_detector import kernels
 from flightstack.model.m4 import SPIN, M4Model
 
 
@@ -56,31 +56,13 @@ class EstimatorConfig:
     raw_noise_scale: float = 2.0
 
 
-class _Biquad:
-    """Second-order Butterworth low-pass over an array of channels (direct form II)."""
-
-    def __init__(self, fc_hz: float, fs_hz: float, shape):
-        k = math.tan(math.pi * min(fc_hz, 0.45 * fs_hz) / fs_hz)
-        q = math.sqrt(2.0)
-        norm = 1.0 / (1.0 + q * k + k * k)
-        self.b0 = k * k * norm
-        self.b1 = 2 * self.b0
-        self.a1 = 2 * (k * k - 1) * norm
-        self.a2 = (1 - q * k + k * k) * norm
-        self.z1 = np.zeros(shape)
-        self.z2 = np.zeros(shape)
-        self.primed = False
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        if not self.primed:
-            # Start at steady state on the first sample (no start-up transient).
-            self.z1 = self.z2 = x / (1.0 + self.a1 + self.a2)
-            self.primed = True
-        w = x - self.a1 * self.z1 - self.a2 * self.z2
-        y = self.b0 * w + self.b1 * self.z1 + self.b0 * self.z2
-        self.z2 = self.z1
-        self.z1 = w
-        return y
+def _butterworth(fc_hz: float, fs_hz: float) -> np.ndarray:
+    """(b0, b1, a1, a2) of a second-order Butterworth low-pass (direct form II, b2 = b0)."""
+    k = math.tan(math.pi * min(fc_hz, 0.45 * fs_hz) / fs_hz)
+    q = math.sqrt(2.0)
+    norm = 1.0 / (1.0 + q * k + k * k)
+    b0 = k * k * norm
+    return np.array([b0, 2 * b0, 2 * (k * k - 1) * norm, (1 - q * k + k * k) * norm])
 
 
 class EffectivenessEstimator:
@@ -91,6 +73,10 @@ class EffectivenessEstimator:
         self.config = config
         self._alpha_motor_tau = model.motor_time_constant_s
         self._spin_k = np.asarray(SPIN, dtype=float) * model.k_moment
+        self._unc = np.array([config.tau_unc, config.inertia_unc, config.k_moment_unc])
+        self._noise = np.array([config.gyro_noise_rad_s, config.accel_noise_m_s2, config.raw_noise_scale])
+        self._kf = np.array([config.q_per_sqrt_s, config.p_max, config.eta_min, config.eta_max])
+        self._coef = _butterworth(config.lpf_hz, rate_hz)
         self.eta = np.ones(4)
         self.P = np.eye(4) * config.p_init
         self.T_applied = np.zeros(4)
@@ -104,12 +90,11 @@ class EffectivenessEstimator:
         self._reset_signal()
 
     def _reset_signal(self) -> None:
-        fs = self.rate_hz
-        self._lp_y = _Biquad(self.config.lpf_hz, fs, 6)
-        self._lp_H = _Biquad(self.config.lpf_hz, fs, (6, 4))
-        self._lp_J = _Biquad(self.config.lpf_hz, fs, (6, 4))
-        self._lp_dH = _Biquad(self.config.lpf_hz, fs, 3)
-        self._lp_k = _Biquad(self.config.lpf_hz, fs, 3)
+        # One low-pass state over every filtered channel (y, Phi, J, dH, v: kernels.N_CH),
+        # primed on the first sample after a reset (no start-up transient).
+        self._z1 = np.zeros(kernels.N_CH)
+        self._z2 = np.zeros(kernels.N_CH)
+        self._primed = np.zeros(1, dtype=np.bool_)
         self._prev = None
         self.raw = None
 
@@ -140,84 +125,38 @@ class EffectivenessEstimator:
         self.T_applied = self.T_applied + a * (T_cmd - self.T_applied)
 
     def _sample_terms(self, accel_B, gyro_B, phi, psi, phi_rate):
-        """Measured [tau_c; F] pieces at one sample and the regressor B_c diag(T)."""
+        """Measured pieces at one sample: (f, w, Pi, H, B_c, T, diag I_c, m)."""
         term = self.posture.at(phi, psi)
-        mp, B_c = term.mass, term.B_c
-        w = gyro_B
-        rdot = mp.point_dr_dphi * phi_rate[mp.point_leg][:, None]
-        cdot = (mp.point_mass_kg[:, None] * rdot).sum(axis=0) / mp.mass_kg
-        Pi = cross(w, mp.com_B) + cdot
-        rel = cross(mp.point_r_B - mp.com_B, rdot - cdot)
-        H = mp.inertia_com_B @ w + (mp.point_mass_kg[:, None] * rel).sum(axis=0)
-        return dict(m=mp.mass_kg, f=accel_B, w=w, Pi=Pi, H=H, B_c=B_c, I=mp.inertia_com_B)
+        mp = term.mass
+        Pi, H = np.empty(3), np.empty(3)
+        kernels.sample_terms(mp.mass_kg, mp.com_B, mp.inertia_com_B, mp.point_mass_kg, mp.point_r_B,
+                             mp.point_dr_dphi, mp.point_leg, gyro_B, phi_rate, Pi, H)
+        return (accel_B, gyro_B, Pi, H, term.B_c, self.T_applied.copy(), np.diag(mp.inertia_com_B).copy(),
+                mp.mass_kg)
 
     def step(self, dt_s: float, accel_B: np.ndarray, gyro_B: np.ndarray, phi: np.ndarray, psi: np.ndarray,
              phi_rate: np.ndarray) -> np.ndarray:
-        """One IMU sample (after propagate_motors for the same instant); returns eta."""
-        c = self.config
+        """One IMU sample (after propagate_motors for the same instant); returns eta.
+
+        Per sample (midpoints of the differencing interval for every non-differenced term):
+        y = [dH/dt + w x H + gamma w ; m (f + dPi/dt + w x Pi)], Phi = B_c diag(T); model
+        uncertainty as measurement noise (rotor lag J = B_c tau_unc tau dT/dt, inertia
+        inertia_unc dH/dt, reaction moment k_moment_unc sum_i SPIN_i k T_i n_i); the raw
+        sample (with IMU white noise) kept for the sudden-loss test; then everything through
+        the same low-pass and a Kalman update of eta (kernels.residual_and_update)."""
         cur = self._sample_terms(np.asarray(accel_B, float), np.asarray(gyro_B, float),
                                  np.asarray(phi, float), np.asarray(psi, float), np.asarray(phi_rate, float))
-        cur["T"] = self.T_applied.copy()
         prev, self._prev = self._prev, cur
         if prev is None or dt_s <= 0:
-            return self.eta
-        # Midpoint of the differencing interval for every non-differenced term.
-        w = 0.5 * (cur["w"] + prev["w"])
-        Pi = 0.5 * (cur["Pi"] + prev["Pi"])
-        H = 0.5 * (cur["H"] + prev["H"])
-        f = 0.5 * (cur["f"] + prev["f"])
-        m = cur["m"]
-        F = m * (f + (cur["Pi"] - prev["Pi"]) / dt_s + cross(w, Pi))
-        dH = (cur["H"] - prev["H"]) / dt_s
-        tau = dH + cross(w, H) + self.model.gamma_damping * w
-        y_raw = np.concatenate([tau, F])
-        T_mid = 0.5 * (cur["T"] + prev["T"])
-        B_mid = 0.5 * (cur["B_c"] + prev["B_c"])
-        Phi_raw = B_mid * T_mid[None, :]
-        # Model-uncertainty noise (rotor lag, inertia, reaction moment).
-        dT = (cur["T"] - prev["T"]) / dt_s
-        J_raw = B_mid * (c.tau_unc * self._alpha_motor_tau * dT)[None, :]
-        dH_raw = c.inertia_unc * dH
-        v_raw = c.k_moment_unc * (B_mid[3:6] * (self._spin_k * T_mid)[None, :]).sum(axis=1)
-        # The unfiltered sample, for the sudden-loss test: its own sensor noise plus the
-        # model terms unfiltered.
-        R_raw = J_raw @ J_raw.T
-        R_raw[0:3, 0:3] += np.diag(dH_raw * dH_raw) + np.outer(v_raw, v_raw)
-        R_raw[np.diag_indices(6)] += self._raw_var(mp_inertia=cur["I"], m=m, dt_s=dt_s)
+            return self.eta.copy()
+        y_raw, Phi_raw, R_raw = np.empty(6), np.empty((6, 4)), np.empty((6, 6))
+        nis = kernels.residual_and_update(
+            dt_s, cur[7], self.model.gamma_damping, cur[0], prev[0], cur[1], prev[1], cur[2], prev[2],
+            cur[3], prev[3], cur[4], prev[4], cur[5], prev[5], cur[6], self._alpha_motor_tau, self._spin_k,
+            self._unc, self._noise, self._kf, self._coef, self._z1, self._z2, self._primed, self._R,
+            self.eta, self.P, y_raw, Phi_raw, R_raw, self.innovation)
         self.raw = (y_raw, Phi_raw, R_raw)
-        # The slow path: everything through the same low-pass filter.
-        y = self._lp_y(y_raw)
-        Phi = self._lp_H(Phi_raw)
-        J = self._lp_J(J_raw)
-        dH_f = self._lp_dH(dH_raw)
-        v_k = self._lp_k(v_raw)
-        R = self._R + J @ J.T
-        R[0:3, 0:3] += np.diag(dH_f * dH_f) + np.outer(v_k, v_k)
-        self._update(dt_s, y, Phi, R)
-        return self.eta
-
-    def _raw_var(self, mp_inertia: np.ndarray, m: float, dt_s: float) -> np.ndarray:
-        """Per-sample variance of [tau; F] from IMU white noise: the gyro differenced over dt
-        (torque = I dw/dt), the accelerometer times the mass."""
-        c = self.config
-        tau_sd = np.abs(np.diag(mp_inertia)) * c.gyro_noise_rad_s * math.sqrt(2.0) / dt_s
-        f_sd = np.full(3, m * c.accel_noise_m_s2)
-        return np.concatenate([tau_sd, f_sd]) ** 2 * c.raw_noise_scale ** 2
-
-    def _update(self, dt_s: float, y: np.ndarray, Phi: np.ndarray, R: np.ndarray) -> None:
-        c = self.config
-        P = self.P + np.eye(4) * (c.q_per_sqrt_s ** 2 * dt_s)
-        r = y - Phi @ self.eta
-        S = Phi @ P @ Phi.T + R
-        Sinv_r = np.linalg.solve(S, r)
-        self.nis = float(r @ Sinv_r)  # normalised innovation squared (diagnostics)
-        self.innovation = r
-        K = P @ Phi.T  # times S^-1 below
-        self.eta = np.clip(self.eta + K @ Sinv_r, c.eta_min, c.eta_max)
-        P = P - K @ np.linalg.solve(S, Phi @ P)
-        P = 0.5 * (P + P.T)
-        # A rotor without thrust gets no information and its variance grows: cap it.
-        d = np.clip(np.diag(P), 1e-8, c.p_max)
-        scale = np.sqrt(d / np.maximum(np.diag(P), 1e-12))
-        self.P = P * np.outer(scale, scale)
-        self.updates += 1
+        if math.isfinite(nis):
+            self.nis = nis
+            self.updates += 1
+        return self.eta.copy()

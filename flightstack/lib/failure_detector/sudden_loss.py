@@ -17,10 +17,13 @@ manoeuvre — leaves a residual no single rotor explains, and is not called a lo
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+
+from flightstack.lib.failure_detector import kernels
 
 
 @dataclass(frozen=True)
@@ -61,15 +64,14 @@ class SuddenLossDetector:
             self._t_start_s = t_s
         if t_s - self._t_start_s < c.warmup_s:
             return None
-        try:
-            L = np.linalg.cholesky(S)
-        except np.linalg.LinAlgError:
+        # Whitened residual and columns: a = Phi' S^-1 r, b = diag(Phi' S^-1 Phi), nis = r' S^-1 r.
+        a1, b1 = np.empty(self.n), np.empty(self.n)
+        nis1 = kernels.whiten(np.ascontiguousarray(r, dtype=float), np.ascontiguousarray(Phi, dtype=float),
+                              np.ascontiguousarray(S, dtype=float), a1, b1)
+        if not math.isfinite(nis1):  # S not positive definite: no test on this sample
             self.reset()
             return None
-        # Whitened residual and columns: a = Phi' S^-1 r, b = diag(Phi' S^-1 Phi), nis = r' S^-1 r.
-        rw = np.linalg.solve(L, r)
-        Pw = np.linalg.solve(L, Phi)
-        self._win.append((Pw.T @ rw, np.einsum("ij,ij->j", Pw, Pw), float(rw @ rw)))
+        self._win.append((a1, b1, nis1))
         # Every change point at once: suffix sums from the newest sample backwards (K x n).
         a = np.cumsum(np.array([w[0] for w in reversed(self._win)]), axis=0)
         b = np.cumsum(np.array([w[1] for w in reversed(self._win)]), axis=0)
