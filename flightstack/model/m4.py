@@ -43,6 +43,7 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numba import njit
 
 G = 9.81  # thesis: 6 kg * 9.81 m/s^2 = 58.86 N
 
@@ -216,15 +217,28 @@ def effectiveness_matrix(model: M4Model, phi: np.ndarray, psi: np.ndarray) -> np
 
     Column i = [r_i x n_i + SPIN_i k n_i ; n_i]. Moments about the hip-plane origin; the
     centre-of-mass shift with posture is the caller's concern (see `com_B`)."""
-    g = rotor_geometry(model, np.asarray(phi, dtype=float), np.asarray(psi, dtype=float))
-    (rx, ry, rz), (nx, ny, nz) = g.r, g.n
-    km = _SPIN * model.k_moment
+    return effectiveness_of(model, rotor_geometry(model, np.asarray(phi, dtype=float), np.asarray(psi, dtype=float)))
+
+
+def effectiveness_of(model: M4Model, g: RotorGeometry) -> np.ndarray:
+    """effectiveness_matrix from the four rotors' geometry (rotor_geometry with i = None)."""
+    r, n = np.empty((N_ROTORS, 3)), np.empty((N_ROTORS, 3))
+    r[:, 0], r[:, 1], r[:, 2] = g.r
+    n[:, 0], n[:, 1], n[:, 2] = g.n
     B = np.empty((6, N_ROTORS))
-    B[0] = ry * nz - rz * ny + km * nx  # r x n + reaction moment
-    B[1] = rz * nx - rx * nz + km * ny
-    B[2] = rx * ny - ry * nx + km * nz
-    B[3], B[4], B[5] = nx, ny, nz
+    effectiveness_rows(r, n, _SPIN * model.k_moment, B)
     return B
+
+
+@njit(cache=True)
+def effectiveness_rows(r, n, km, B):
+    """B (6x4) into B from rotor positions r[4, 3] and axes n[4, 3]; km[i] = SPIN_i k_moment.
+    Compiled: the 250 Hz chain evaluates it at every new posture."""
+    for i in range(r.shape[0]):
+        B[0, i] = r[i, 1] * n[i, 2] - r[i, 2] * n[i, 1] + km[i] * n[i, 0]  # r x n + reaction moment
+        B[1, i] = r[i, 2] * n[i, 0] - r[i, 0] * n[i, 2] + km[i] * n[i, 1]
+        B[2, i] = r[i, 0] * n[i, 1] - r[i, 1] * n[i, 0] + km[i] * n[i, 2]
+        B[3, i], B[4, i], B[5, i] = n[i, 0], n[i, 1], n[i, 2]
 
 
 def com_B(model: M4Model, phi: np.ndarray) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Posture-dependent mass properties of the M4 in numpy (the allocator's and FDI's view).
+"""Posture-dependent mass properties of the M4 (the allocator's and FDI's view).
 
 Same mass split as the NMPC's ROM (flightstack/model/rom.py, mass_model "plant"): per leg the
 link mass half-way along the leg and the rotor mass at its end, with the rod and disc
@@ -7,12 +7,12 @@ Everything is in the body frame (FRD) about the base origin O (the hip-plane cen
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from flightstack.model.m4 import N_ROTORS, M4Model, rotor_geometry
+from flightstack.model.m4 import N_ROTORS, M4Model, RotorGeometry, rotor_geometry
 
 MASS_MODELS = ("plant", "lumped")
 
@@ -30,65 +30,90 @@ class MassProperties:
 
 def mass_properties(model: M4Model, phi: np.ndarray, psi: np.ndarray,
                     mass_model: str = "plant") -> MassProperties:
-    """In plain floats over the legs: a few hundred flops, where numpy's per-call cost on
-    3-vectors would dominate (this runs every 250 Hz tick)."""
+    """Mass properties at joint angles phi[4], psi[4] (rad)."""
+    return mass_properties_of(model, rotor_geometry(model, np.asarray(phi, dtype=float),
+                                                    np.asarray(psi, dtype=float)), mass_model)
+
+
+def _rows(t) -> np.ndarray:
+    """[4, 3] rows from a geometry tuple of per-rotor arrays (or scalars shared by all)."""
+    rows = np.empty((N_ROTORS, 3))
+    rows[:, 0], rows[:, 1], rows[:, 2] = t
+    return rows
+
+
+def mass_properties_of(model: M4Model, g: RotorGeometry, mass_model: str = "plant") -> MassProperties:
+    """From the legs' geometry (rotor_geometry of all four rotors at once)."""
+    return mass_properties_rows(model, _rows(g.hip), _rows(g.d), _rows(g.dd_dphi), _rows(g.n), mass_model)
+
+
+def mass_properties_rows(model: M4Model, hip: np.ndarray, d: np.ndarray, dd_dphi: np.ndarray, n: np.ndarray,
+                         mass_model: str = "plant") -> MassProperties:
+    """From per-rotor geometry rows [4, 3] (hip, leg direction, its phi-derivative, rotor
+    axis): the parts along each leg as point masses, plus the rod and disc inertias the URDF
+    gives them ("plant"), or the whole leg mass at its end ("lumped")."""
     if mass_model not in MASS_MODELS:
         raise ValueError(f"mass_model must be one of {MASS_MODELS}, got {mass_model!r}")
     L = model.leg_length_m
-    phi_l = np.asarray(phi, dtype=float).tolist()
-    psi_l = np.asarray(psi, dtype=float).tolist()
-    legs_geo = [rotor_geometry(model, phi_l[i], psi_l[i], i=i, m=math) for i in range(N_ROTORS)]
-    Ib = model.body_inertia_kgm2
-    # Symmetric 3x3 sums as (xx, yy, zz, xy, xz, yz).
-    Ixx, Iyy, Izz, Ixy, Ixz, Iyz = float(Ib[0, 0]), float(Ib[1, 1]), float(Ib[2, 2]), 0.0, 0.0, 0.0
     if mass_model == "plant":
         ml, mr = model.leg_link_mass_kg, model.rotor_mass_kg
-        pts = ((ml, L / 2), (mr, L))
+        pm, ps = np.array([ml, mr]), np.array([L / 2, L])
         rl = model.rotor_thickness_m / 2  # sitl.urdf.leg_radius_m
         la, lp = ml * rl * rl / 2, ml * (3 * rl * rl + L * L) / 12  # link rod: axial, perpendicular
         R, h = model.rotor_radius_m, model.rotor_thickness_m
         ra, rp = mr * R * R / 2, mr * (3 * R * R + h * h) / 12  # rotor disc
-        iso = N_ROTORS * (lp + rp)
-        Ixx, Iyy, Izz = Ixx + iso, Iyy + iso, Izz + iso
-        for g in legs_geo:  # (i_ax - i_pp) e e' about each part's own axis
-            for k, (ex, ey, ez) in ((la - lp, g.d), (ra - rp, g.n)):
-                Ixx += k * ex * ex
-                Iyy += k * ey * ey
-                Izz += k * ez * ez
-                Ixy += k * ex * ey
-                Ixz += k * ex * ez
-                Iyz += k * ey * ez
+        axial = np.array([N_ROTORS * (lp + rp), la - lp, ra - rp])
     else:
-        pts = ((model.leg_mass_kg, L),)
-    m_pts, r_pts, dr_pts, leg_of = [], [], [], []
-    sx = sy = sz = 0.0  # first moment sum m r
-    for i, g in enumerate(legs_geo):
-        (hx, hy, hz), (dx, dy, dz), (qx, qy, qz) = g.hip, g.d, g.dd_dphi
-        for mj, sj in pts:
-            rx, ry, rz = hx + sj * dx, hy + sj * dy, hz + sj * dz
-            m_pts.append(mj)
-            r_pts.append((rx, ry, rz))
-            dr_pts.append((sj * qx, sj * qy, sj * qz))
-            leg_of.append(i)
-            sx += mj * rx
-            sy += mj * ry
-            sz += mj * rz
-            # point inertia about O: m (|r|^2 I - r r')
-            Ixx += mj * (ry * ry + rz * rz)
-            Iyy += mj * (rx * rx + rz * rz)
-            Izz += mj * (rx * rx + ry * ry)
-            Ixy -= mj * rx * ry
-            Ixz -= mj * rx * rz
-            Iyz -= mj * ry * rz
-    m_tot = model.body_mass_kg + sum(m_pts)
-    cx, cy, cz = sx / m_tot, sy / m_tot, sz / m_tot
-    # parallel axis to the centre of mass
-    Ixx -= m_tot * (cy * cy + cz * cz)
-    Iyy -= m_tot * (cx * cx + cz * cz)
-    Izz -= m_tot * (cx * cx + cy * cy)
-    Ixy += m_tot * cx * cy
-    Ixz += m_tot * cx * cz
-    Iyz += m_tot * cy * cz
-    I_c = np.array([[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]])
-    return MassProperties(m_tot, np.array([cx, cy, cz]), I_c, np.array(m_pts), np.array(r_pts),
-                          np.array(dr_pts), np.array(leg_of))
+        pm, ps = np.array([model.leg_mass_kg]), np.array([L])
+        axial = np.zeros(3)
+    n_pts = N_ROTORS * len(pm)
+    com, I_c = np.empty(3), np.empty((3, 3))
+    m_pts, r_pts, dr_pts = np.empty(n_pts), np.empty((n_pts, 3)), np.empty((n_pts, 3))
+    leg_of = np.empty(n_pts, dtype=np.int64)
+    m_tot = _mass_kernel(hip, d, dd_dphi, n, pm, ps, axial, float(model.body_mass_kg), model.body_inertia_kgm2,
+                         com, I_c, m_pts, r_pts, dr_pts, leg_of)
+    return MassProperties(m_tot, com, I_c, m_pts, r_pts, dr_pts, leg_of)
+
+
+@njit(cache=True)
+def _mass_kernel(hip, d, dd, nrm, pm, ps, axial, body_mass, body_I, com, I_c, m_pts, r_pts, dr_pts, leg_of):
+    """Sums over the legs' point masses about O, then the parallel axis to the centre of mass.
+    axial = (isotropic part of the parts' own inertia, rod axial - perpendicular, disc axial -
+    perpendicular): (i_ax - i_pp) e e' about each part's own axis e (leg d, rotor n)."""
+    I = np.zeros((3, 3))
+    for a in range(3):
+        for b in range(3):
+            I[a, b] = body_I[a, b] if a == b else 0.0
+        I[a, a] += axial[0]
+    for i in range(hip.shape[0]):
+        for a in range(3):
+            for b in range(3):
+                I[a, b] += axial[1] * d[i, a] * d[i, b] + axial[2] * nrm[i, a] * nrm[i, b]
+    s0 = s1 = s2 = 0.0
+    m_tot = body_mass
+    k = 0
+    for i in range(hip.shape[0]):
+        for j in range(pm.shape[0]):
+            mj, sj = pm[j], ps[j]
+            r = (hip[i, 0] + sj * d[i, 0], hip[i, 1] + sj * d[i, 1], hip[i, 2] + sj * d[i, 2])
+            m_pts[k] = mj
+            for a in range(3):
+                r_pts[k, a] = r[a]
+                dr_pts[k, a] = sj * dd[i, a]
+            leg_of[k] = i
+            k += 1
+            s0 += mj * r[0]
+            s1 += mj * r[1]
+            s2 += mj * r[2]
+            m_tot += mj
+            rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
+            for a in range(3):  # point inertia about O: m (|r|^2 I - r r')
+                for b in range(3):
+                    I[a, b] += mj * ((rr if a == b else 0.0) - r[a] * r[b])
+    c = (s0 / m_tot, s1 / m_tot, s2 / m_tot)
+    cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2]
+    for a in range(3):
+        com[a] = c[a]
+        for b in range(3):  # parallel axis to the centre of mass
+            I_c[a, b] = I[a, b] - m_tot * ((cc if a == b else 0.0) - c[a] * c[b])
+    return m_tot

@@ -22,9 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from flightstack.lib.allocation.effectiveness import shift_moments
-from flightstack.lib.allocation.mass_properties import mass_properties
-from flightstack.model.m4 import LEG_SIDE, N_ROTORS, M4Model, effectiveness_matrix
+from flightstack.lib.allocation.posture import posture_term
+from flightstack.model.m4 import LEG_SIDE, N_ROTORS, M4Model
 
 
 @dataclass(frozen=True)
@@ -45,8 +44,7 @@ def _up_B(roll: float, pitch: float) -> np.ndarray:
 
 def _wrench(model: M4Model, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     phi, psi, att, t = x[0:4], x[4:8], x[8:10], x[10:14]
-    mp = mass_properties(model, phi, psi)
-    B_c = shift_moments(effectiveness_matrix(model, phi, psi), mp.com_B)
+    _, B_c = posture_term(model, phi, psi)
     return B_c @ t, _up_B(att[0], att[1])
 
 
