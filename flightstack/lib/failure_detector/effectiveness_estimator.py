@@ -120,7 +120,10 @@ class EffectivenessEstimator:
 
     def propagate_motors(self, T_cmd: np.ndarray, dt_s: float) -> None:
         """Advance the rotor-lag model by dt with command T_cmd held (the plant's ZOH)."""
-        T_cmd = np.clip(np.nan_to_num(np.asarray(T_cmd, dtype=float), nan=0.0), 0.0, self.model.limits.thrust_max_N)
+        T_cmd = np.asarray(T_cmd, dtype=float)
+        if not math.isfinite(float(T_cmd.sum())):
+            T_cmd = np.nan_to_num(T_cmd, nan=0.0)
+        T_cmd = np.minimum(np.maximum(T_cmd, 0.0), self.model.limits.thrust_max_N)
         a = 1.0 - math.exp(-dt_s / self._alpha_motor_tau)
         self.T_applied = self.T_applied + a * (T_cmd - self.T_applied)
 

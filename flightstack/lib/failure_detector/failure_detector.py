@@ -8,6 +8,8 @@ the weight: on the ground the contact forces are not in the model.
 """
 from __future__ import annotations
 
+import math
+
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -20,6 +22,11 @@ from flightstack.lib.failure_detector.isolation import IsolationConfig, Isolatio
 from flightstack.lib.failure_detector.sudden_loss import SuddenLoss, SuddenLossConfig, SuddenLossDetector
 from flightstack.model.m4 import N_ROTORS, M4Model
 from flightstack.topics import FailureDetectorStatus, SensorImu, StatusText, VehicleState
+
+
+def _finite(*arrays) -> bool:
+    """Every entry finite (a sum is finite iff its terms are, overflow aside)."""
+    return all(math.isfinite(float(np.sum(a))) for a in arrays)
 
 
 @dataclass(frozen=True)
@@ -122,7 +129,9 @@ class FailureDetector:
             self._t_prop_us = self._t_imu_us = None
         self._was_armed = inp.armed
         for ts, T in inp.motor_commands:
-            T = np.nan_to_num(np.asarray(T, dtype=float), nan=0.0)
+            T = np.asarray(T, dtype=float)
+            if not math.isfinite(float(T.sum())):
+                T = np.nan_to_num(T, nan=0.0)
             self._cmds.append((int(ts), T))
         st = inp.state
         sudden: list[SuddenLoss] = []
@@ -133,9 +142,7 @@ class FailureDetector:
             self._propagate_to(ts)
             dt = (ts - self._t_imu_us) * 1e-6 if self._t_imu_us is not None else 0.0
             self._t_imu_us = ts
-            usable = (st is not None and np.all(np.isfinite(imu.accel_B)) and np.all(np.isfinite(imu.gyro_B))
-                      and np.all(np.isfinite(st.phi)) and np.all(np.isfinite(st.psi))
-                      and np.all(np.isfinite(st.phi_rate)))
+            usable = st is not None and _finite(imu.accel_B, imu.gyro_B, st.phi, st.psi, st.phi_rate)
             thrust = float(self.estimator.T_applied.sum())
             self.learning = bool(inp.armed and not inp.landed and usable and dt < 0.05
                                  and thrust >= c.min_thrust_to_weight * self.model.weight_N)

@@ -263,3 +263,31 @@ def whiten(r, Phi, S, a, b):
         a[c] = sa
         b[c] = sb
     return nis
+
+
+@njit(cache=True)
+def glr_best(A, Bw, NIS, count, loss_min, explain_max_per_dof, held):
+    """The best sudden-loss candidate over every change point in the window (rows: samples,
+    newest last, the last `count` valid) and rotor: (rotor, loss, g), rotor -1 when none.
+    Suffix sums from the newest sample back: a, b, nis over the last k samples; g = a^2 / b,
+    loss = -a / b; a candidate loses at least loss_min, is not held, and explains the
+    residual (nis - g <= explain_max_per_dof * 6 k)."""
+    K, n = A.shape
+    a = np.zeros(n)
+    b = np.zeros(n)
+    nis = 0.0
+    best_i, best_d, best_g = -1, 0.0, -math.inf
+    for k in range(1, count + 1):
+        row = K - k
+        nis += NIS[row]
+        for i in range(n):
+            a[i] += A[row, i]
+            b[i] += Bw[row, i]
+        for i in range(n):
+            if not b[i] > 1e-9 or held[i]:
+                continue
+            g = a[i] * a[i] / b[i]
+            d = -a[i] / b[i]  # a loss makes the residual negative along Phi_i
+            if d >= loss_min and nis - g <= explain_max_per_dof * 6 * k and g > best_g:
+                best_i, best_d, best_g = i, d, g
+    return best_i, best_d, best_g

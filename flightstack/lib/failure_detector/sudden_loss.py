@@ -18,7 +18,6 @@ manoeuvre — leaves a residual no single rotor explains, and is not called a lo
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,7 +50,12 @@ class SuddenLossDetector:
         self.reset()
 
     def reset(self) -> None:
-        self._win: deque = deque(maxlen=self.config.window)
+        w = self.config.window
+        # The window's whitened terms per sample, newest last: a (w x n), b (w x n), nis (w).
+        self._a = np.zeros((w, self.n))
+        self._b = np.zeros((w, self.n))
+        self._nis = np.zeros(w)
+        self._count = 0
         self._candidate: tuple[int, int] | None = None  # (rotor, samples agreeing)
         self._hold_until_s = np.full(self.n, -np.inf)
         self._t_start_s: float | None = None
@@ -64,6 +68,9 @@ class SuddenLossDetector:
             self._t_start_s = t_s
         if t_s - self._t_start_s < c.warmup_s:
             return None
+        if self._a.shape[0] != c.window:  # reconfigured
+            self.reset()
+            self._t_start_s = t_s - c.warmup_s
         # Whitened residual and columns: a = Phi' S^-1 r, b = diag(Phi' S^-1 Phi), nis = r' S^-1 r.
         a1, b1 = np.empty(self.n), np.empty(self.n)
         nis1 = kernels.whiten(np.ascontiguousarray(r, dtype=float), np.ascontiguousarray(Phi, dtype=float),
@@ -71,24 +78,13 @@ class SuddenLossDetector:
         if not math.isfinite(nis1):  # S not positive definite: no test on this sample
             self.reset()
             return None
-        self._win.append((a1, b1, nis1))
-        # Every change point at once: suffix sums from the newest sample backwards (K x n).
-        a = np.cumsum(np.array([w[0] for w in reversed(self._win)]), axis=0)
-        b = np.cumsum(np.array([w[1] for w in reversed(self._win)]), axis=0)
-        nis = np.cumsum(np.array([w[2] for w in reversed(self._win)]))
-        ok_b = b > 1e-9
-        b_safe = np.where(ok_b, b, 1.0)
-        g = np.where(ok_b, a * a / b_safe, 0.0)
-        d = np.where(ok_b, -a / b_safe, 0.0)  # a loss makes the residual negative along Phi_i
-        k = np.arange(1, len(self._win) + 1)[:, None]
-        explained = (nis[:, None] - g) <= c.explain_max_per_dof * 6 * k
-        held = t_s < self._hold_until_s
-        cand = ok_b & (d >= c.loss_min) & explained & ~held[None, :]
-        best = None
-        if cand.any():
-            gc = np.where(cand, g, -np.inf)
-            j, i = np.unravel_index(int(np.argmax(gc)), gc.shape)
-            best = SuddenLoss(int(i), float(d[j, i]), float(g[j, i]))
+        self._a[:-1], self._b[:-1], self._nis[:-1] = self._a[1:], self._b[1:], self._nis[1:]
+        self._a[-1], self._b[-1], self._nis[-1] = a1, b1, nis1
+        self._count = min(self._count + 1, c.window)
+        # Every change point at once (kernels.glr_best).
+        i, d, g = kernels.glr_best(self._a, self._b, self._nis, self._count, c.loss_min, c.explain_max_per_dof,
+                                   t_s < self._hold_until_s)
+        best = SuddenLoss(int(i), float(d), float(g)) if i >= 0 else None
         self.g_last = 0.0 if best is None else best.g
         if best is None or best.g < c.g_min:
             self._candidate = None
@@ -99,6 +95,6 @@ class SuddenLossDetector:
         if count < c.confirm:
             return None
         self._hold_until_s[best.rotor] = t_s + c.hold_s
-        self._win.clear()  # its residuals were taken against the old estimate
+        self._count = 0  # its residuals were taken against the old estimate
         self._candidate = None
         return best
