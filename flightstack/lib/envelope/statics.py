@@ -48,6 +48,36 @@ def _wrench(model: M4Model, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return B_c @ t, _up_B(att[0], att[1])
 
 
+_H_JOINT = 1e-7  # rad: forward-difference step of B_c in each joint angle
+
+
+def _balance(model: M4Model, W: float, x: np.ndarray) -> np.ndarray:
+    """The equality constraint: torques / W = 0 and force / W = lam * up (6)."""
+    w, up = _wrench(model, x[:14])
+    return np.concatenate([w[0:3] / W, w[3:6] / W - x[14] * up])
+
+
+def _balance_jac(model: M4Model, W: float, x: np.ndarray) -> np.ndarray:
+    """d balance / dx (6 x 15): exact in thrusts, attitude and lam; B_c's dependence on the
+    joint angles by forward differences (one posture term per angle, where generic finite
+    differences would evaluate the whole constraint per variable)."""
+    phi, psi, (roll, pitch), t, lam = x[0:4], x[4:8], x[8:10], x[10:14], x[14]
+    _, B = posture_term(model, phi, psi)
+    J = np.zeros((6, 15))
+    J[:, 10:14] = B / W
+    Bt = B @ t
+    for k in range(8):
+        q = x[0:8].copy()
+        q[k] += _H_JOINT
+        _, Bk = posture_term(model, q[0:4], q[4:8])
+        J[:, k] = (Bk @ t - Bt) / (_H_JOINT * W)
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    J[3:6, 8] = -lam * np.array([0.0, -cr * cp, sr * cp])  # d up / d roll
+    J[3:6, 9] = -lam * np.array([cp, sr * sp, cr * sp])  # d up / d pitch
+    J[3:6, 14] = -_up_B(roll, pitch)
+    return J
+
+
 def best_hover(model: M4Model, eta, tilt_max_rad: float = math.radians(10.0), full: bool = True) -> StaticHover:
     """The static hover with the largest thrust ratio for effectivenesses eta (0..1 each)."""
     eta = np.clip(np.nan_to_num(np.asarray(eta, dtype=float), nan=0.0), 0.0, 1.0)
@@ -59,18 +89,21 @@ def best_hover(model: M4Model, eta, tilt_max_rad: float = math.radians(10.0), fu
               + [(-tilt_max_rad, tilt_max_rad)] * 2 + [(0.0, float(tm)) for tm in t_max] + [(0.0, 5.0)])
 
     def eq(x):
-        w, up = _wrench(model, x[:14])
-        return np.concatenate([w[0:3] / W, w[3:6] / W - x[14] * up])
+        return _balance(model, W, x)
 
     pairs = [[i for i in range(N_ROTORS) if LEG_SIDE[i] == s] for s in (-1, +1)]
-    cons = [{"type": "eq", "fun": eq}] + [
-        {"type": "ineq", "fun": (lambda x, p=p: lim.sagittal_pair_max_rad - x[p[0]] - x[p[1]])} for p in pairs]
+    pair_rows = [-np.isin(np.arange(15), p).astype(float) for p in pairs]  # linear: constant jacobian
+    cons = [{"type": "eq", "fun": eq, "jac": lambda x: _balance_jac(model, W, x)}] + [
+        {"type": "ineq", "fun": (lambda x, p=p: lim.sagittal_pair_max_rad - x[p[0]] - x[p[1]]),
+         "jac": (lambda x, row=row: row)} for p, row in zip(pairs, pair_rows)]
+    e_lam = np.zeros(15)
+    e_lam[14] = -1.0
     best = None
     starts = [np.full(4, 0.3), np.full(4, 0.8), np.array([0.2, 0.9, 0.9, 0.2]), np.array([0.9, 0.2, 0.2, 0.9])]
     for phi0 in starts:
         psi0 = np.full(4, 0.2 if full else 0.0)
         x0 = np.concatenate([phi0, psi0, [0.0, 0.0], 0.9 * t_max, [0.5]])
-        r = minimize(lambda x: -x[14], x0, method="SLSQP", bounds=bounds, constraints=cons,
+        r = minimize(lambda x: -x[14], x0, jac=lambda x: e_lam, method="SLSQP", bounds=bounds, constraints=cons,
                      options={"maxiter": 200, "ftol": 1e-9})
         if r.success and np.abs(eq(r.x)).max() < 1e-5 and (best is None or r.x[14] > best[14]):
             best = r.x
