@@ -29,7 +29,10 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from flightstack.lib.allocation import kernels
+
 ROW_NAMES = ("roll", "pitch", "yaw", "collective", "lateral_1", "lateral_2")
+_DOWN_FORCE = np.array([0.0, 0.0, -1.0])  # the force axis when no force is demanded
 
 
 @dataclass(frozen=True)
@@ -104,23 +107,20 @@ class ControlAllocator:
         """S (6x6): torques unchanged, force split into the collective axis and two lateral
         directions (orthonormal, so lateral weights do not depend on the basis choice)."""
         ax, ay, az = np.asarray(force_axis, dtype=float) / math.sqrt(float(np.dot(force_axis, force_axis)))
-        # e1 = a x helper, helper = x unless a is nearly along x.
-        if abs(ax) < 0.9:
-            e1 = (0.0, az, -ay)
-        else:
-            e1 = (-az, 0.0, ax)
-        k = 1.0 / math.sqrt(e1[0] ** 2 + e1[1] ** 2 + e1[2] ** 2)
-        e1 = (e1[0] * k, e1[1] * k, e1[2] * k)
-        e2 = (ay * e1[2] - az * e1[1], az * e1[0] - ax * e1[2], ax * e1[1] - ay * e1[0])
-        return np.array([[1.0, 0, 0, 0, 0, 0], [0, 1.0, 0, 0, 0, 0], [0, 0, 1.0, 0, 0, 0],
-                         [0, 0, 0, ax, ay, az], [0, 0, 0, *e1], [0, 0, 0, *e2]])
+        S = np.empty((6, 6))
+        kernels.row_transform(float(ax), float(ay), float(az), S)
+        return S
 
     def _weighted(self, B: np.ndarray, wrench: np.ndarray, axis: np.ndarray | None):
+        """(G, h, G'G, G'h, the unconstrained answer or None) — kernels.weighted_least_squares."""
         if axis is None:
             F = wrench[3:6]
-            axis = F if float(np.dot(F, F)) > 1e-12 else np.array([0.0, 0.0, -1.0])
-        S = self._sqrt_w[:, None] * self.row_transform(axis)
-        return S @ B, S @ wrench
+            axis = F if float(np.dot(F, F)) > 1e-12 else _DOWN_FORCE
+        n = self.n
+        G, h, GtG, Gth, t_unc = np.empty((6, n)), np.empty(6), np.empty((n, n)), np.empty(n), np.empty(n)
+        ok = kernels.weighted_least_squares(np.ascontiguousarray(B), np.ascontiguousarray(wrench), self._sqrt_w,
+                                            np.ascontiguousarray(axis, dtype=float), G, h, GtG, Gth, t_unc)
+        return G, h, GtG, Gth, (t_unc if ok else None)
 
     def _setup(self, P_data: np.ndarray, q: np.ndarray, u: np.ndarray) -> None:
         n, c = self.n, self.config
@@ -186,20 +186,11 @@ class ControlAllocator:
             return Allocation(t, achieved, np.full(6, np.nan), np.zeros(n, bool), False, False, False, 0,
                               "bad input")
         t_pref = np.minimum(np.maximum(t_pref, 0.0), t_max)
-        G, h = self._weighted(B, wrench, force_axis)
-        lam = self._lam
-        GtG = G.T @ G
-        Gth = G.T @ h
-        self.solves += 1
         # Warm start: the unconstrained weighted least-squares answer clipped into the box
         # (the optimum itself whenever the demand is feasible), else the previous answer.
-        try:
-            t_unc = np.linalg.solve(GtG, Gth)
-            # One step of iterative refinement on the weighted residual itself: the normal
-            # equations square G's condition number (weights span ten decades).
-            t_unc = t_unc + np.linalg.solve(GtG, G.T @ (h - G @ t_unc))
-        except np.linalg.LinAlgError:
-            t_unc = None
+        G, h, GtG, Gth, t_unc = self._weighted(B, wrench, force_axis)
+        lam = self._lam
+        self.solves += 1
         if t_unc is not None and math.isfinite(float(t_unc.sum())):
             tol_b = 1e-6 * max(1.0, float(t_max.max()))
             if float(t_unc.min()) > tol_b and float((t_max - t_unc).min()) > tol_b:
