@@ -87,6 +87,21 @@ def cholesky_solve(S, B, L, X):
 
 
 @njit(cache=True)
+def _add_model_cov(ch, R):
+    """R += J J' + diag(dH^2) + v v' (the last two on the torque block), from the channels."""
+    for a in range(6):
+        for b in range(6):
+            s = 0.0
+            for i in range(4):
+                s += ch[30 + 4 * a + i] * ch[30 + 4 * b + i]
+            if a < 3 and b < 3:
+                s += ch[57 + a] * ch[57 + b]
+                if a == b:
+                    s += ch[54 + a] * ch[54 + a]
+            R[a, b] += s
+
+
+@njit(cache=True)
 def residual_and_update(dt, m, gamma, cur_f, prv_f, cur_w, prv_w, cur_Pi, prv_Pi, cur_H, prv_H,
                         cur_B, prv_B, cur_T, prv_T, I_diag, motor_tau, spin_k, unc, noise, kf, coef,
                         z1, z2, primed, R_base, eta, P, y_raw, Phi_raw, R_raw, innov):
@@ -125,17 +140,9 @@ def residual_and_update(dt, m, gamma, cur_f, prv_f, cur_w, prv_w, cur_Pi, prv_Pi
         x[r] = y_raw[r]
         for i in range(4):
             x[6 + 4 * r + i] = Phi_raw[r, i]
-    # Raw covariance: J J' + diag(dH^2) + v v' (torque block) + IMU white noise.
-    for a in range(6):
-        for b in range(6):
-            s = 0.0
-            for i in range(4):
-                s += x[30 + 4 * a + i] * x[30 + 4 * b + i]
-            if a < 3 and b < 3:
-                s += x[57 + a] * x[57 + b]
-                if a == b:
-                    s += x[54 + a] * x[54 + a]
-            R_raw[a, b] = s
+    # Raw covariance: the model terms plus IMU white noise.
+    R_raw[:, :] = 0.0
+    _add_model_cov(x, R_raw)
     sc = noise[2] * noise[2]
     for k in range(3):
         sd = abs(I_diag[k]) * noise[0] * math.sqrt(2.0) / dt
@@ -159,17 +166,8 @@ def residual_and_update(dt, m, gamma, cur_f, prv_f, cur_w, prv_w, cur_Pi, prv_Pi
     for r in range(6):
         for i in range(4):
             Phi[r, i] = xf[6 + 4 * r + i]
-    R = np.empty((6, 6))
-    for a in range(6):
-        for b in range(6):
-            s = R_base[a, b]
-            for i in range(4):
-                s += xf[30 + 4 * a + i] * xf[30 + 4 * b + i]
-            if a < 3 and b < 3:
-                s += xf[57 + a] * xf[57 + b]
-                if a == b:
-                    s += xf[54 + a] * xf[54 + a]
-            R[a, b] = s
+    R = R_base.copy()
+    _add_model_cov(xf, R)
     # Kalman update with random-walk states.
     q = kf[0] * kf[0] * dt
     for i in range(4):
