@@ -16,6 +16,7 @@ from pymavlink.dialects.v20 import common as mav  # noqa: E402
 
 MAV = mav
 WIRE = mav.MAVLink  # encoder/decoder class
+COMPID = 1  # the vehicle's component: MAV_COMP_ID_AUTOPILOT1
 
 # PX4's unsigned allow-list (mavlink_main.cpp, accept_unsigned).
 UNSIGNED_ALLOWED = frozenset({mav.MAVLINK_MSG_ID_RADIO_STATUS, mav.MAVLINK_MSG_ID_ADSB_VEHICLE,

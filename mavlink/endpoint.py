@@ -14,48 +14,28 @@ counted in `stats()`).
 """
 from __future__ import annotations
 
-import math
-import os
 import time
 
-
-from flightstack import mav_enums as mav
-from flightstack.lib.rotation import quat_to_euler
-from flightstack.topics import (ArmingState, GcsHeartbeat, HomePosition, ManualControl, Mission, MissionResult,
-                                OffboardSetpoint, StatusText, VehicleCommand, VehicleCommandAck, VehicleState,
-                                VehicleStatus)
-from mavlink.dialect import (MAV, MSG_ID_PROTOCOL_VERSION, WIRE, LogDataRaw, ParamValueRaw, TimesyncExt,
-                             param_set_raw_value, text_of)
+from flightstack.topics import (GcsHeartbeat, ManualControl, Mission, MissionResult, OffboardSetpoint, StatusText,
+                                VehicleCommand, VehicleCommandAck)
+from mavlink.dialect import COMPID, MAV, WIRE, TimesyncExt
+from mavlink.handlers.commands import CommandHandlers
+from mavlink.handlers.inputs import InputHandlers
+from mavlink.handlers.missions import MissionLogHandlers
+from mavlink.handlers.params import ParamHandlers
+from mavlink.handlers.signing import SigningHandlers
 from mavlink.link import LinkConfig, UdpLink, default_link_config
-from mavlink.protocols.command import CommandBook, command_int_params
-from mavlink.protocols.log import LogDataOut, LogDirectory, LogProtocol
-from mavlink.protocols.mission import TYPES, MissionProtocol, Publish, Reply, Text
-from mavlink.protocols.offboard import OffboardRefusal, position_target
-from mavlink.protocols.params import ParamProtocol, Refusal, encode
-from mavlink.protocols.signing import (SigningState, key_record, load_key, load_key_file,
-                                       timestamp_from_unix)
+from mavlink.protocols.command import CommandBook
+from mavlink.protocols.log import LogDirectory, LogProtocol
+from mavlink.protocols.mission import TYPES, MissionProtocol
+from mavlink.protocols.params import ParamProtocol
+from mavlink.protocols.signing import timestamp_from_unix
+from mavlink.protocols.statustext import StatusTextChunker
 from mavlink.streams import TOPICS_READ, TelemetryContext, make_table
 
-COMPID = 1
-ACCEPTED, DENIED, UNSUPPORTED, FAILED = (mav.RESULT_ACCEPTED, mav.RESULT_DENIED, mav.RESULT_UNSUPPORTED,
-                                         mav.RESULT_FAILED)
-CMD_REQUEST_MESSAGE, CMD_REQUEST_PROTOCOL_VERSION, CMD_REQUEST_AUTOPILOT_CAPABILITIES = 512, 519, 520
-CMD_DO_SET_MODE, CMD_DO_SET_MISSION_CURRENT = 176, 224
 INBOUND_BUDGET = 2000  # messages per link per poll; the rest wait for the next poll
 PARAM_RESEND_S = 0.1  # a changed parameter goes out again on every link this much later (wall time)
-STATUSTEXT_LEN = 50
 TLOG_SENT = 3
-# LOG_ENTRY / LOG_DATA per link per loop pass (PX4 bounds each pass of its log handler the
-# same way; 128 = one MAVSDK chunk); the streams of a tick go out first.
-LOG_MESSAGES_PER_PASS = 128
-OFFBOARD_TEXT_GAP_US = 2_000_000
-
-
-def _is_hex_key(text: str) -> bool:
-    try:
-        return len(bytes.fromhex(text)) == 32 and not os.path.exists(text)
-    except ValueError:
-        return False
 
 
 class _Link:
@@ -74,11 +54,15 @@ class _Link:
         self.log_peer = None  # address of the last log request: replies go there
 
 
-class MavlinkEndpoint:
+class MavlinkEndpoint(CommandHandlers, InputHandlers, MissionLogHandlers, ParamHandlers, SigningHandlers):
+    """The endpoint's life cycle, its tick, inbound dispatch and outbound sends; what it does
+    with each family of messages is in mavlink/handlers/."""
+
     name = "mavlink"
     rate_note = "every SITL edge (100 Hz); streams at their own rates"
     reads = (VehicleCommandAck, StatusText, Mission, MissionResult) + TOPICS_READ
     writes = (GcsHeartbeat, VehicleCommand, ManualControl, OffboardSetpoint, Mission, StatusText)
+
     def __init__(self, bus, params, links=("gcs", "api"), tlog=None, signing_key=None, *,
                  instance: int = 0, setup_signing_link: str | None = None, clock=time.time,
                  log_storage=None):
@@ -94,15 +78,7 @@ class MavlinkEndpoint:
         self.links = {c.name: _Link(c, self.sysid, self._missions, self._current_seq, self.log_source)
                       for c in configs}
         self.setup_signing_link = setup_signing_link
-        # A key file (PX4's 40-byte record, hex, or a passphrase) is also where SETUP_SIGNING
-        # stores a new key; a file that does not exist yet means "no key provisioned".
-        self._key_path = signing_key if isinstance(signing_key, str) and not _is_hex_key(signing_key) else None
-        self.signing = SigningState()
-        if signing_key is not None:
-            key, ts = load_key_file(signing_key) if self._key_path else (load_key(signing_key), 0)
-            if key is not None:
-                self.signing.set_key(key, max(ts, timestamp_from_unix(clock())))
-                self._apply_signing()
+        self._init_signing(signing_key, clock)
         self.params_proto = ParamProtocol(params)
         self.commands = CommandBook()
         self._tlog = self._open_tlog(tlog)
@@ -117,7 +93,7 @@ class MavlinkEndpoint:
             if m is not None and m.mission_type == mt:
                 self._missions[mt] = m
         self._last_reached = -1
-        self._statustext_id = 0
+        self._statustext = StatusTextChunker()
         self._started = False
         self.now_us = 0
         self.counters = {"polls": 0, "rx_messages": 0, "rx_bad": 0, "rx_unknown": 0, "rx_unhandled": 0,
@@ -279,338 +255,20 @@ class MavlinkEndpoint:
             self.counters["rx_not_for_us"] += 1
         return ok
 
-    def _on_heartbeat(self, ln, m, addr, now_us):
-        if m.type == mav.TYPE_GCS:
-            self.bus.publish(GcsHeartbeat(timestamp_us=now_us, system_id=m.get_srcSystem(),
-                                          component_id=m.get_srcComponent()))
-
-    def _on_command_long(self, ln, m, addr, now_us):
-        if self._command_targets_us(m):
-            params = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
-            self._command(ln, addr, m, int(m.command), params, int(m.confirmation), 0, now_us)
-
-    def _on_command_int(self, ln, m, addr, now_us):
-        if self._command_targets_us(m):
-            params = command_int_params(int(m.frame), m.param1, m.param2, m.param3, m.param4, m.x, m.y, m.z)
-            self._command(ln, addr, m, int(m.command), params, 0, int(m.frame), now_us)
-
-    def _command_targets_us(self, m) -> bool:
-        if m.command in (CMD_REQUEST_PROTOCOL_VERSION, CMD_REQUEST_AUTOPILOT_CAPABILITIES):
-            ok = m.target_system in (0, self.sysid)  # PX4: broadcast, any component
-            if not ok:
-                self.counters["rx_not_for_us"] += 1
-            return ok
-        return self._targets_us(m)
-
-    def _command(self, ln, addr, m, command, params, confirmation, frame, now_us):
-        src = (m.get_srcSystem(), m.get_srcComponent())
-        local = self._local_command(ln, addr, command, params)
-        if local is not None:
-            for msg in local[1]:
-                self._send(ln, msg, addr)
-            self._send(ln, MAV.MAVLink_command_ack_message(command, local[0], 0, 0, src[0], src[1]), addr)
-            self.counters["acks_sent"] += 1
-            return
-        verdict, origin = self.commands.on_command(ln.name, addr, src[0], src[1], command, params,
-                                                   confirmation, now_us)
-        if verdict == "drop":
-            self.counters["commands_duplicate"] += 1
-        elif verdict == "resend":
-            self.counters["commands_duplicate"] += 1
-            self._send(ln, MAV.MAVLink_command_ack_message(command, origin.result, 0, origin.result_param2,
-                                                           src[0], src[1]), addr)
-        else:
-            self._publish_command(command, params, src, confirmation, frame, now_us)
-
-    def _publish_command(self, command, params, src, confirmation, frame, now_us):
-        p = [float(v) for v in params]
-        self.bus.publish(VehicleCommand(timestamp_us=now_us, command=command, param1=p[0], param2=p[1],
-                                        param3=p[2], param4=p[3], param5=p[4], param6=p[5], param7=p[6],
-                                        source_system=src[0], source_component=src[1],
-                                        confirmation=confirmation, frame=frame))
-        self.counters["commands_forwarded"] += 1
-
-    def _local_command(self, ln, addr, command, params):
-        """(result, messages) for the commands the endpoint answers itself, else None."""
-        if command == CMD_REQUEST_MESSAGE:
-            msg_id = int(params[0]) if math.isfinite(params[0]) else -1
-            if msg_id == MAV.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
-                return self._message_interval(ln, params[1])
-            return self._request_message(ln, msg_id)
-        if command == CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            return self._request_message(ln, MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
-        if command == CMD_REQUEST_PROTOCOL_VERSION:
-            return self._request_message(ln, MSG_ID_PROTOCOL_VERSION)
-        if command == mav.SET_MESSAGE_INTERVAL:
-            if not (math.isfinite(params[0]) and math.isfinite(params[1])):
-                return DENIED, []
-            r = ln.table.set_interval(int(params[0]), float(params[1]))
-            return {"ok": ACCEPTED, "unknown": UNSUPPORTED, "fixed": DENIED}[r], []
-        if command == mav.GET_MESSAGE_INTERVAL:
-            return self._message_interval(ln, params[0])
-        return None
-
-    def _message_interval(self, ln, msg_id):
-        if not math.isfinite(msg_id):
-            return DENIED, []
-        mid = int(msg_id)
-        return ACCEPTED, [MAV.MAVLink_message_interval_message(mid, ln.table.interval_us(mid))]
-
-    def _request_message(self, ln, msg_id):
-        stream = ln.table.stream(msg_id)
-        if stream is None:
-            return UNSUPPORTED, []
-        msgs = stream.build(self.ctx, force=True)
-        if msgs is None:
-            return FAILED, []  # e.g. HOME_POSITION before home is set
-        return ACCEPTED, (msgs if isinstance(msgs, list) else [msgs])
-
-    def _on_set_mode(self, ln, m, addr, now_us):
-        if m.target_system != self.sysid:
-            self.counters["rx_not_for_us"] += 1
-            return
-        main, sub = (m.custom_mode >> 16) & 0xFF, (m.custom_mode >> 24) & 0xFF
-        params = (float(m.base_mode), float(main), float(sub), math.nan, math.nan, math.nan, math.nan)
-        src = (m.get_srcSystem(), m.get_srcComponent())
-        self.commands.on_command(ln.name, addr, src[0], src[1], CMD_DO_SET_MODE, params, 0, now_us)
-        self._publish_command(CMD_DO_SET_MODE, params, src, 0, 0, now_us)
-
-    def _on_mission_set_current(self, ln, m, addr, now_us):
-        if not (m.target_system == self.sysid and m.target_component in (COMPID, 190, 0)):
-            self.counters["rx_not_for_us"] += 1
-            return
-        mission = self._missions.get(0)
-        if mission is None or not 0 <= m.seq < len(mission.items):
-            self._status(f"WPM: WP CURR CMD: Not in list (item {m.seq})", 2)
-            return
-        params = (float(m.seq),) + (math.nan,) * 6
-        src = (m.get_srcSystem(), m.get_srcComponent())
-        self.commands.on_command(ln.name, addr, src[0], src[1], CMD_DO_SET_MISSION_CURRENT, params, 0, now_us)
-        self._publish_command(CMD_DO_SET_MISSION_CURRENT, params, src, 0, 0, now_us)
-
-    def _on_manual_control(self, ln, m, addr, now_us):
-        if m.target != self.sysid:
-            self.counters["rx_not_for_us"] += 1
-            return
-
-        def unit(v, lo):
-            return max(lo, min(1.0, float(v) / 1000.0))
-        self.bus.publish(ManualControl(timestamp_us=now_us, x=unit(m.x, -1.0), y=unit(m.y, -1.0),
-                                       z=unit(m.z, 0.0), r=unit(m.r, -1.0)))
-
-    def _on_position_target(self, ln, m, addr, now_us):
-        if not self._targets_us(m):
-            return
-        state = self.bus.latest(VehicleState)
-        sp = position_target(now_us, m.type_mask, m.coordinate_frame, (m.x, m.y, m.z), (m.vx, m.vy, m.vz),
-                             m.yaw, m.yaw_rate, None if state is None else state.p_N,
-                             None if state is None else float(quat_to_euler(state.q_NB)[2]))
-        if isinstance(sp, OffboardRefusal):
-            self._offboard_refused(sp, now_us)
-        else:
-            self.bus.publish(sp)
-
-    def _on_attitude_target(self, ln, m, addr, now_us):
-        if self._targets_us(m):  # the NMPC plans thrusts and posture itself: no attitude/rate input
-            self._offboard_refused(OffboardRefusal("attitude/rate unsupported"), now_us)
-
-    def _offboard_refused(self, r, now_us: int) -> None:
-        """A STATUSTEXT per reason at most every 2 s: a 20 Hz stream of bad setpoints is one warning."""
-        self.counters["offboard_refused"] += 1
-        if now_us - self._refusal_texts.get(r.reason, -OFFBOARD_TEXT_GAP_US) >= OFFBOARD_TEXT_GAP_US:
-            self._refusal_texts[r.reason] = now_us
-            self._status(r.text, 4)
-
-    def _on_mission(self, ln, m, addr, now_us):
-        src = (m.get_srcSystem(), m.get_srcComponent())
-        out = ln.missions.handle(m, src, addr, now_us, self.params, self.bus.latest(HomePosition))
-        self._mission_outputs(ln, out, now_us)
-
-    def _mission_outputs(self, ln, outputs, now_us):
-        for o in outputs:
-            if isinstance(o, Reply):
-                self._send(ln, o.msg, o.addr)
-            elif isinstance(o, Publish):
-                self._missions[o.mission.mission_type] = o.mission
-                if o.mission.mission_type == 0:
-                    self._last_reached = -1
-                self.bus.publish(o.mission)
-            elif isinstance(o, Text):
-                self._status(o.text, o.severity)
-
-    def _on_log(self, ln, m, addr, now_us):
-        if m.target_system not in (0, self.sysid):
-            self.counters["rx_not_for_us"] += 1
-            return
-        ln.log_peer = addr
-        t = m.get_type()
-        if t == "LOG_REQUEST_LIST":
-            ln.logs.request_list(m.start, m.end)
-        elif t == "LOG_REQUEST_DATA":
-            ln.logs.request_data(m.id, m.ofs, m.count)
-        elif t == "LOG_REQUEST_END":
-            ln.logs.request_end()
-        else:
-            ln.logs.erase()
-
-    def serve_logs(self) -> None:
-        """Between ticks (the runner's idle hook): log requests at the head of each link's
-        queue, then one log pass. Only LOG_* is taken, and only from the head, so every other
-        message is still handled in order at its tick; nothing here touches the simulation."""
-        try:
-            for ln in self.links.values():
-                for _ in range(16):
-                    item = ln.udp.peek()
-                    if item is None or item[0] != "msg" or not item[1].get_type().startswith("LOG_"):
-                        break
-                    ln.udp.drain(1)
-                    self._inbound(ln, item[1], item[2], self.now_us)
-                if ln.logs.state != "idle":
-                    self._send_logs(ln)
-        except Exception:
-            self.counters["poll_errors"] += 1
-
-    def _send_logs(self, ln) -> None:
-        for o in ln.logs.tick(LOG_MESSAGES_PER_PASS):
-            if isinstance(o, LogDataOut):  # not in the tlog: the file itself is on disk
-                self._send(ln, LogDataRaw(o.id, o.ofs, o.data), ln.log_peer, record=False)
-            else:
-                self._send(ln, MAV.MAVLink_log_entry_message(o.id, o.num_logs, o.last_log_num, o.time_utc, o.size),
-                           ln.log_peer)
-
-    def _on_param_list(self, ln, m, addr, now_us):
-        if self._targets_us(m):
-            self.params_proto.request_list(ln.name, addr)
-
-    def _on_param_read(self, ln, m, addr, now_us):
-        if not self._targets_us(m):
-            return
-        r = self.params_proto.read(text_of(m.param_id), int(m.param_index))
-        if isinstance(r, Refusal):
-            self._status(r.text, r.severity)
-        else:
-            self._send(ln, self._param_msg(r), addr)
-
-    def _on_param_set(self, ln, m, addr, now_us):
-        if not self._targets_us(m):
-            return
-        value, refusal, changed = self.params_proto.set(text_of(m.param_id), param_set_raw_value(m),
-                                                        int(m.param_type))
-        if refusal is not None:
-            self._status(refusal.text, refusal.severity)
-        if value is None:
-            return
-        if changed:  # PX4: the echo now, to the sender; every link hears it a poll later
-            self._send(ln, self._param_msg(value), addr)
-        else:  # unchanged or refused: echo what we hold
-            for other in self.links.values():
-                self._send(other, self._param_msg(value))
-
-    def _on_param_changed(self, name, value) -> None:
-        self._param_changes.append((name, self.ctx.wall_us * 1e-6))
-
     def _on_timesync(self, ln, m, addr, now_us):
         if m.tc1 == 0:  # a request: answer with our (simulated) time in ns
             self._send(ln, TimesyncExt(now_us * 1000, m.ts1, m.get_srcSystem(), m.get_srcComponent()), addr)
 
-    def _on_setup_signing(self, ln, m, addr, now_us):
-        """PX4 (as the MAVLink spec): on any link (or only the one named), refused while
-        armed; with a key active only a correctly signed one gets here at all."""
-        if (self.setup_signing_link is not None and ln.name != self.setup_signing_link) \
-                or m.target_system != self.sysid:
-            self.counters["rx_not_for_us"] += 1
-            return
-        st = self.ctx.latest(VehicleStatus)
-        if st is not None and st.arming_state == ArmingState.ARMED:
-            self._status("SETUP_SIGNING refused: vehicle is armed", 4)
-            return
-        key = bytes(m.secret_key)
-        self.signing.set_key(key, int(m.initial_timestamp))
-        self._apply_signing()
-        if not self._store_key():
-            self._status("MAVLink signing key could not be stored", 3)
-        self._status("MAVLink signing " + ("enabled" if self.signing.enabled else "disabled"), 5)
-
-    def _store_key(self) -> bool:
-        """Key and timestamp to the key file, atomically (temp file, fsync, rename)."""
-        if not self._key_path:
-            return True
-        tmp = self._key_path + ".tmp"
-        try:
-            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-            with os.fdopen(fd, "wb") as f:
-                f.write(key_record(self.signing.key, self.signing.timestamp))
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, self._key_path)
-            return True
-        except OSError:
-            return False
-
-    def _apply_signing(self) -> None:
-        for ln in self.links.values():
-            s = ln.encoder.signing
-            s.secret_key = self.signing.key
-            s.sign_outgoing = self.signing.enabled
-            s.timestamp = max(s.timestamp, self.signing.timestamp)
-
     # ---- bus -> links -------------------------------------------------------------------
-    def _drain_bus_plans(self) -> None:
-        for m in self._subs[Mission].drain():
-            if m.mission_type in TYPES:
-                if m.mission_type == 0 and self._missions.get(0) is not m:
-                    self._last_reached = -1
-                self._missions[m.mission_type] = m
-        for r in self._subs[MissionResult].drain():
-            self.ctx.mission_result = r
-            if r.seq_reached >= 0 and r.seq_reached != self._last_reached:
-                self._last_reached = r.seq_reached
-                self.ctx.reached_events.append(int(r.seq_reached))
-
-    def _current_seq(self) -> int:
-        r = self.ctx.mission_result
-        return int(r.seq_current) if r is not None else 0
-
-    def _send_acks(self, now_us: int) -> None:
-        for ack in self._subs[VehicleCommandAck].drain():
-            o = self.commands.on_ack(ack.command, ack.target_system, ack.target_component, ack.result,
-                                     ack.result_param2, now_us)
-            if o is None or o.link not in self.links:
-                self.counters["acks_unrouted"] += 1
-                continue
-            msg = MAV.MAVLink_command_ack_message(ack.command, int(ack.result), 0, int(ack.result_param2),
-                                                  o.sysid, o.compid)
-            self._send(self.links[o.link], msg, o.addr)
-            self.counters["acks_sent"] += 1
-
     def _status(self, text: str, severity: int = 6) -> None:
         """Our own STATUSTEXT goes through the bus (the logger records it), then out."""
         self.bus.publish(StatusText(timestamp_us=self.now_us, text=text, severity=severity))
 
     def _send_statustexts(self) -> None:
         for st in self._subs[StatusText].drain():
-            raw = str(st.text).encode("ascii", errors="replace")
-            chunks = [raw[i:i + STATUSTEXT_LEN] for i in range(0, max(len(raw), 1), STATUSTEXT_LEN)]
-            if len(chunks) > 1:
-                self._statustext_id = self._statustext_id % 65535 + 1
-                if len(chunks[-1]) == STATUSTEXT_LEN:
-                    chunks.append(b"")  # the terminating chunk
-            sid = self._statustext_id if len(chunks) > 1 else 0
-            sev = max(0, min(7, int(st.severity)))
-            for i, c in enumerate(chunks):
+            for sev, chunk, sid, i in self._statustext.chunks(st.text, st.severity):
                 for ln in self.links.values():
-                    self._send(ln, MAV.MAVLink_statustext_message(sev, c, sid, i))
-
-    def _send_param_changes(self, changed: list[str]) -> None:
-        for name in dict.fromkeys(changed):
-            if name in self.params:
-                pv = encode(self.params, name)
-                for ln in self.links.values():
-                    self._send(ln, self._param_msg(pv))
-
-    @staticmethod
-    def _param_msg(pv):
-        return ParamValueRaw(pv.name.encode("ascii"), pv.raw, pv.type, pv.count, pv.index)
+                    self._send(ln, MAV.MAVLink_statustext_message(sev, chunk, sid, i))
 
     # ---- outbound -----------------------------------------------------------------------
     def _send(self, ln: _Link, msg, addr=None, record: bool = True) -> None:

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightstack.topics import OffboardSetpoint
+from flightstack.lib.rotation import quat_to_euler
+from flightstack.topics import OffboardSetpoint, VehicleState
 
 FRAME_LOCAL_NED, FRAME_LOCAL_OFFSET_NED, FRAME_BODY_NED, FRAME_BODY_OFFSET_NED = 1, 7, 8, 9
 FRAMES = (FRAME_LOCAL_NED, FRAME_LOCAL_OFFSET_NED, FRAME_BODY_NED, FRAME_BODY_OFFSET_NED)
@@ -32,6 +33,14 @@ class OffboardRefusal:
     @property
     def text(self) -> str:
         return f"Offboard ignored: {self.reason}"  # one STATUSTEXT chunk (50)
+
+
+def setpoint_from_message(now_us: int, m, state: VehicleState | None) -> OffboardSetpoint | OffboardRefusal:
+    """position_target() for one SET_POSITION_TARGET_LOCAL_NED message, relative to the
+    current estimate (position and heading; None before the first one)."""
+    return position_target(now_us, m.type_mask, m.coordinate_frame, (m.x, m.y, m.z), (m.vx, m.vy, m.vz),
+                           m.yaw, m.yaw_rate, None if state is None else state.p_N,
+                           None if state is None else float(quat_to_euler(state.q_NB)[2]))
 
 
 def position_target(now_us: int, mask: int, frame: int, pos, vel, yaw: float, yaw_rate: float,

@@ -32,6 +32,35 @@ def key_record(key: bytes | None, timestamp: int) -> bytes:
     return (key or bytes(32)) + int(timestamp if key else 0).to_bytes(8, "little")
 
 
+def key_file_path(signing_key) -> str | None:
+    """The file a `--signing-key` names (where SETUP_SIGNING also stores a new key), or None
+    when it is a key itself (bytes, or 64 hex characters that are not a file's name)."""
+    if not isinstance(signing_key, str):
+        return None
+    try:
+        if len(bytes.fromhex(signing_key)) == 32 and not os.path.exists(signing_key):
+            return None
+    except ValueError:
+        pass
+    return signing_key
+
+
+def store_key_file(path: str, key: bytes | None, timestamp: int) -> bool:
+    """Key and timestamp to the key file, atomically (temp file, fsync, rename); False if
+    the file system refused."""
+    tmp = path + ".tmp"
+    try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        with os.fdopen(fd, "wb") as f:
+            f.write(key_record(key, timestamp))
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+        return True
+    except OSError:
+        return False
+
+
 def load_key_file(path: str) -> tuple[bytes | None, int]:
     """(key, timestamp) from a key file; (None, 0) if it does not exist yet or holds the
     all-zero 'signing off' record. Any other content as load_key (ValueError if unusable)."""
