@@ -78,7 +78,7 @@ def _fly(profile_dir: str | None):
 def run(profile: bool = False, out_root: str = "runs") -> dict:
     profile_dir = None
     if profile:
-        from sitl.scenarios.runner import new_run_dir
+        from sitl.scenarios.run_folder import new_run_dir
         profile_dir = new_run_dir(out_root, "bench-stack")
     bare0 = bare_cpu_per_sim_s()
     m, stages, cpu, wall = _fly(profile_dir)

@@ -47,21 +47,21 @@ def cmd_sitl(a) -> int:
 
 
 def cmd_fly(a) -> int:
-    from sitl.scenarios.runner import fly_mission
+    from sitl.scenarios.cli import fly_mission
     return fly_mission(a.mission, faults=a.fault, speed=a.speed, articulation=a.articulation,
                        seed=a.seed, params=_parse_params(a.param), out_root=a.out,
                        truth_state=a.truth_state, json_out=a.json)
 
 
 def cmd_scenario(a) -> int:
-    from sitl.scenarios.runner import run_scenarios_cli
+    from sitl.scenarios.cli import run_scenarios_cli
     _check_view(a)
     return run_scenarios_cli(a.name, sets=a.set, seed=a.seed, json_out=a.json, out_root=a.out,
                              animate=a.animate, view=a.view)
 
 
 def cmd_demo(a) -> int:
-    from sitl.scenarios.runner import run_scenarios_cli
+    from sitl.scenarios.cli import run_scenarios_cli
     return run_scenarios_cli("stage2-waypoints", sets=[], seed=None, json_out=False,
                              out_root=a.out, animate=True, demo=True)
 

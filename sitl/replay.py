@@ -54,7 +54,7 @@ def _run_folder(path: str) -> str:
 
 def replay_folder(folder: str, out_dir: str | None) -> dict:
     from sitl.scenarios.recorder import FlightRecorder
-    from sitl.scenarios.runner import write_trace
+    from sitl.scenarios.run_folder import write_trace
     from sitl.sim import SimOptions, Simulation
 
     if out_dir:
@@ -103,7 +103,7 @@ def replay_folder(folder: str, out_dir: str | None) -> dict:
 
 
 def replay_cli(log: str, out_root: str = "runs", json_out: bool = False) -> int:
-    from sitl.scenarios.runner import new_run_dir
+    from sitl.scenarios.run_folder import new_run_dir, public
     if log.endswith(".tlog"):
         from sitl.tlog_replay import replay_tlog
         report = replay_tlog(log, out_root)
@@ -112,7 +112,7 @@ def replay_cli(log: str, out_root: str = "runs", json_out: bool = False) -> int:
         out_dir = new_run_dir(out_root, os.path.basename(folder.rstrip("/")) + "-replay")
         report = replay_folder(folder, out_dir)
         _rescore(folder, out_dir, report)
-    clean = {k: v for k, v in report.items() if not k.startswith("_")}
+    clean = public(report)
     if json_out:
         print(json.dumps(clean))
     elif log.endswith(".tlog"):
@@ -139,7 +139,7 @@ def _rescore(folder: str, out_dir: str, report: dict) -> None:
         return
     from sitl.scenarios import metrics as M
     from sitl.scenarios.plots import render
-    from sitl.scenarios.runner import build_plan
+    from sitl.scenarios.plan import build_plan
     from sitl.scenarios.schema import load
     from flightstack.lib.geo import LocalProjection
 

@@ -119,7 +119,7 @@ def serve(speed: float = 1.0, duration_s: float | None = None, articulation: str
             view_rec.close()
         sim.close()
         if rec is not None:
-            from sitl.scenarios.runner import write_trace
+            from sitl.scenarios.run_folder import write_trace
             write_trace(log_dir, sim, rec)
     wall = time.perf_counter() - wall0
     print(f"m4 sitl: stopped after {sim.now_us * 1e-6:.1f} s simulated in {wall:.1f} s "

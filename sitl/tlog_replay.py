@@ -32,7 +32,7 @@ def _gcs_messages(path: str, vehicle_sysid: int = 1):
 def replay_tlog(path: str, out_root: str = "runs", seed: int = 0, timeout_s: float = 300.0) -> dict:
     from mavlink.endpoint import MavlinkEndpoint
     from sitl.scenarios.recorder import FlightRecorder
-    from sitl.scenarios.runner import new_run_dir, write_trace
+    from sitl.scenarios.run_folder import new_run_dir, write_trace
     from sitl.sim import SimOptions, Simulation
 
     if not os.path.exists(path):

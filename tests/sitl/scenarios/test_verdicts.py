@@ -3,7 +3,7 @@ from pathlib import Path
 
 from sitl.scenarios import schema
 from sitl.scenarios.metrics import judge
-from sitl.scenarios.runner import FLY_DEFAULT_CRITERIA, fly_criteria
+from sitl.scenarios.cli import FLY_DEFAULT_CRITERIA, fly_criteria
 
 
 def _scn(criteria: dict, faults=()):
