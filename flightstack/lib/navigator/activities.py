@@ -1,6 +1,7 @@
-"""What the navigator does in each mode (PX4 navigator "modes": Takeoff, Loiter, Land, RTL,
-plus the POSCTL and OFFBOARD setpoint sources). Each activity owns a RefSource; `idle(ctx)`
-says whether it wants the motors at idle on the ground (PX4 setpoint type IDLE)."""
+"""What the navigator does in each automatic mode (PX4 navigator "modes": Takeoff, Loiter,
+Land, RTL; POSCTL and OFFBOARD, whose setpoints come from outside, are in external.py). Each
+activity owns a RefSource; `idle(ctx)` says whether it wants the motors at idle on the ground
+(PX4 setpoint type IDLE)."""
 from __future__ import annotations
 
 import math
@@ -9,84 +10,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from flightstack.lib.geo import LocalProjection
-from flightstack.lib.navigator.refs import (BrakeRef, DescentRef, HoldRef, RefSource, VelocityRef,
-                                            plan)
-from flightstack.lib.rotation import wrap_pi
-from flightstack.lib.trajectory.profile import TrajectoryLimits
-from flightstack.model.m4 import G
-from flightstack.topics import HomePosition, ManualControl, OffboardSetpoint, SetpointType
+from flightstack.lib.navigator.config import NavigatorParams
+from flightstack.lib.navigator.refs import BrakeRef, DescentRef, HoldRef, RefSource, plan
+from flightstack.topics import HomePosition, SetpointType
 
 BRAKE_MIN_SPEED = 0.3
-# The corner arc asks for its lateral acceleration at once (a curvature step); the NMPC needs
-# attitude headroom to roll into it: in SITL 31.9 m/s^2 (all of it) lost the vehicle in a 90 deg
-# turn at 11 m/s, 24 m/s^2 flew 90 and 120 deg turns cleanly.
-AGILE_LATERAL_SHARE = 0.75
-STICK_DEADZONE = 0.1
-
-
-@dataclass(frozen=True)
-class NavigatorParams:
-    mis_takeoff_alt: float = 2.5
-    nav_acc_rad: float = 2.0
-    nav_mc_alt_rad: float = 0.8
-    rtl_return_alt: float = 60.0
-    rtl_descend_alt: float = 30.0
-    rtl_land_delay: float = 0.0
-    rtl_cone_ang: float = 45.0
-    limits: TrajectoryLimits = TrajectoryLimits()
-    tko_speed: float = 1.5
-    land_speed: float = 0.7
-    land_alt1: float = 10.0
-    land_alt2: float = 5.0
-    yaw_mode: int = 0
-    yawrate_max: float = math.radians(45.0)
-    vel_manual: float = 10.0
-    acc_hor_max: float = 5.0
-    man_y_max: float = math.radians(150.0)
-    horizon_s: float = 2.0
-    dt_s: float = 0.05
-    collocation: bool = False
-    collocation_s: float = 1.0
-    lag_max: float = 3.0
-    rtl_climb: bool = True  # False: the envelope leaves no margin to climb, RTL returns level
-
-    def capped(self, env) -> "NavigatorParams":
-        """These limits inside a degraded FlightEnvelope (None or healthy: unchanged)."""
-        if env is None or not env.degraded:
-            return self
-        lim = self.limits
-        acc = max(env.acc_hor_max_m_s2, 0.3)
-        lim = replace(lim, speed_max=max(env.speed_max_m_s, 0.5), acc_hor=min(lim.acc_hor, acc),
-                      acc_lat=min(lim.acc_lat, acc), v_up=min(lim.v_up, max(env.climb_max_m_s, 0.3)),
-                      acc_up=min(lim.acc_up, max(0.5 * G * env.margin, 0.3)))
-        return replace(self, limits=lim, rtl_climb=env.climb_max_m_s > 0.05)
-
-    @classmethod
-    def from_store(cls, store, model=None) -> "NavigatorParams":
-        g = lambda n: float(store.get(n))  # noqa: E731
-        config = int(store.get("M4_CONFIG")) if "M4_CONFIG" in store else 0
-        acc_lat = g("M4_ACC_LAT_MAX")
-        if acc_lat <= 0:
-            acc_lat = g("MPC_ACC_HOR")
-            if config == 1 and model is not None:  # agile: a share of what full thrust allows sideways
-                from flightstack.model.m4 import AGILE, N_ROTORS
-                tw = N_ROTORS * AGILE.thrust_max_N / model.weight_N
-                acc_lat = AGILE_LATERAL_SHARE * model.g * math.sqrt(max(tw * tw - 1.0, 0.0))
-        colloc = int(store.get("M4_TRAJ_COLLOC"))
-        lim = TrajectoryLimits(cruise=g("MPC_XY_CRUISE"), acc_hor=g("MPC_ACC_HOR"), jerk=g("MPC_JERK_AUTO"),
-                               v_up=g("MPC_Z_V_AUTO_UP"), v_down=g("MPC_Z_V_AUTO_DN"),
-                               acc_up=g("MPC_ACC_UP_MAX"), acc_down=g("MPC_ACC_DOWN_MAX"), acc_lat=acc_lat)
-        return cls(mis_takeoff_alt=g("MIS_TAKEOFF_ALT"), nav_acc_rad=g("NAV_ACC_RAD"),
-                   nav_mc_alt_rad=g("NAV_MC_ALT_RAD"), rtl_return_alt=g("RTL_RETURN_ALT"),
-                   rtl_descend_alt=g("RTL_DESCEND_ALT"), rtl_land_delay=g("RTL_LAND_DELAY"),
-                   rtl_cone_ang=g("RTL_CONE_ANG"), limits=lim,
-                   tko_speed=g("MPC_TKO_SPEED"), land_speed=g("MPC_LAND_SPEED"), land_alt1=g("MPC_LAND_ALT1"),
-                   land_alt2=g("MPC_LAND_ALT2"), yaw_mode=int(store.get("MPC_YAW_MODE")),
-                   yawrate_max=math.radians(g("MPC_YAWRAUTO_MAX")), vel_manual=g("MPC_VEL_MANUAL"),
-                   acc_hor_max=g("MPC_ACC_HOR_MAX"), man_y_max=math.radians(g("MPC_MAN_Y_MAX")),
-                   horizon_s=g("M4_TRAJ_HORIZON"), dt_s=g("M4_TRAJ_DT"),
-                   collocation=colloc == 1 or (colloc == 2 and config == 1), collocation_s=g("M4_TRAJ_COLL_T"),
-                   lag_max=g("M4_TRAJ_LAG_MAX"))
 
 
 @dataclass
@@ -301,104 +229,3 @@ class Rtl(Activity):
     def idle(self, ctx):
         return ctx.landed and (self.finished or self.grounded)
 
-
-class PosCtl(Activity):
-    """POSCTL from MANUAL_CONTROL: x/y sticks = body-horizontal velocity (MPC_VEL_MANUAL),
-    z = climb/descent around 0.5, r = yaw rate (MPC_MAN_Y_MAX); centred sticks brake and hold."""
-
-    kind = SetpointType.VELOCITY
-
-    def __init__(self, ctx: NavContext):
-        super().__init__(ctx)
-        p = ctx.params
-        self.src = VelocityRef(ctx.p, ctx.v, p.acc_hor_max, p.limits.acc_up, p.limits.acc_down)
-        self.yaw = ctx.yaw
-        self._last_us = ctx.now_us
-        self._throttle_up = False
-
-    @staticmethod
-    def _dz(x: float) -> float:
-        x = max(-1.0, min(1.0, x))
-        return 0.0 if abs(x) < STICK_DEADZONE else math.copysign((abs(x) - STICK_DEADZONE) / (1 - STICK_DEADZONE), x)
-
-    def step_manual(self, ctx: NavContext, mc: ManualControl | None, stale: bool) -> RefSource:
-        p = ctx.params
-        dt = max(0.0, (ctx.now_us - self._last_us) * 1e-6)
-        self._last_us = ctx.now_us
-        x, y, z, r = (0.0, 0.0, 0.5, 0.0) if mc is None or stale else (mc.x, mc.y, mc.z, mc.r)
-        vx, vy = self._dz(x) * p.vel_manual, self._dz(y) * p.vel_manual
-        c, s = math.cos(self.yaw), math.sin(self.yaw)
-        climb = self._dz(2.0 * (z - 0.5))
-        vz = -climb * (p.limits.v_up if climb > 0 else p.limits.v_down)
-        self._throttle_up = climb > 0
-        self.src.v_cmd = np.array([c * vx - s * vy, s * vx + c * vy, vz])
-        if ctx.landed and self.grounded and not self._throttle_up:
-            self.src.p, self.src.v = ctx.p.copy(), np.zeros(3)
-        else:
-            self.grounded = False
-        self.yaw = wrap_pi(self.yaw + self._dz(r) * p.man_y_max * dt)
-        self.src.advance(ctx.now_us, ctx.p, ctx.v)
-        return self.src
-
-    def idle(self, ctx):
-        return ctx.landed and self.grounded and not self._throttle_up
-
-
-class Offboard(Activity):
-    """SET_POSITION_TARGET_LOCAL_NED: position axes where given (with velocity feed-forward),
-    velocity axes anchored at the vehicle, the rest held; yaw as given, or turned at the
-    given yaw rate."""
-
-    kind = SetpointType.POSITION
-
-    def __init__(self, ctx: NavContext):
-        super().__init__(ctx)
-        self._hold = ctx.p.copy()
-        self.yaw = ctx.yaw
-        self._sp: OffboardSetpoint | None = None
-        self._p = ctx.p.copy()
-        self._last_us: int | None = None
-        self.src = _OffboardRef(self)
-
-    def step_offboard(self, ctx: NavContext, sp: OffboardSetpoint | None) -> RefSource:
-        dt = 0.0 if self._last_us is None else max(0.0, (ctx.now_us - self._last_us) * 1e-6)
-        self._sp, self._p, self._last_us = sp, ctx.p.copy(), ctx.now_us
-        if sp is not None and math.isfinite(sp.yaw_rad):
-            self.yaw = sp.yaw_rad
-        elif sp is not None and math.isfinite(sp.yaw_rate_rad_s):  # yaw rate: turn the yaw target
-            self.yaw = wrap_pi(self.yaw + sp.yaw_rate_rad_s * dt)
-        climbs = sp is not None and ((math.isfinite(sp.p_N[2]) and sp.p_N[2] < ctx.p[2] - 0.3) or
-                                     (math.isfinite(sp.v_N[2]) and sp.v_N[2] < -0.1))
-        if climbs:
-            self.grounded = False
-        self.kind = SetpointType.VELOCITY if sp is not None and not np.any(np.isfinite(sp.p_N)) \
-            else SetpointType.POSITION
-        return self.src
-
-
-class _OffboardRef(RefSource):
-    def __init__(self, owner: Offboard):
-        self.o = owner
-
-    def sample(self, t_rel):
-        t = np.asarray(t_rel, dtype=float)[:, None]
-        k = len(t_rel)
-        sp = self.o._sp
-        P = np.tile(self.o._hold, (k, 1))
-        V = np.zeros((k, 3))
-        if sp is not None:
-            pn, vn = np.asarray(sp.p_N, float), np.asarray(sp.v_N, float)
-            for i in range(3):
-                v_i = vn[i] if math.isfinite(vn[i]) else 0.0
-                if math.isfinite(pn[i]):
-                    P[:, i] = pn[i] + v_i * t[:, 0]
-                    self.o._hold[i] = pn[i]
-                elif math.isfinite(vn[i]):
-                    P[:, i] = self.o._p[i] + v_i * t[:, 0]
-                    self.o._hold[i] = self.o._p[i]
-                V[:, i] = v_i
-        return P, V, np.zeros((k, 3))
-
-    @property
-    def done(self):
-        return False

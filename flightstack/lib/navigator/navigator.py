@@ -14,8 +14,9 @@ import numpy as np
 
 from flightstack import mav_enums as mav
 from flightstack.lib.geo import LocalProjection
-from flightstack.lib.navigator.activities import (Activity, Land, Loiter, NavContext, NavigatorParams,
-                                                  Offboard, PosCtl, Rtl, Takeoff)
+from flightstack.lib.navigator.activities import Activity, Land, Loiter, NavContext, Rtl, Takeoff
+from flightstack.lib.navigator.config import NavigatorParams
+from flightstack.lib.navigator.external import Offboard, PosCtl
 from flightstack.lib.navigator.mission import MissionActivity, MissionRunner
 from flightstack.lib.navigator.mission_store import MissionStore
 from flightstack.lib.navigator.refs import IdleRef

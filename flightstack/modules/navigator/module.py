@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from flightstack import mav_enums as mav
 from flightstack.lib.geo import LocalProjection
-from flightstack.lib.navigator.activities import NavigatorParams
+from flightstack.lib.navigator.config import NavigatorParams
 from flightstack.lib.navigator.mission_store import MissionStore
 from flightstack.lib.navigator.navigator import Navigator, NavigatorInputs
 from flightstack.topics import (FlightEnvelope, HomePosition, ManualControl, Mission, MissionResult, MissionType,
