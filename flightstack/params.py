@@ -92,6 +92,7 @@ PARAM_MODULES = (
     "flightstack.modules.estimator.params",
     "flightstack.modules.nmpc.params",
     "flightstack.modules.mixer.params",
+    "flightstack.modules.failure_detector.params",
     "flightstack.modules.commander.params",
     "flightstack.modules.navigator.params",
     "flightstack.modules.envelope.params",

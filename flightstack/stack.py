@@ -30,7 +30,8 @@ def module_classes(truth_state: bool = False) -> list[type]:
     from flightstack.modules.commander.module import CommanderModule
     from flightstack.modules.envelope.module import EnvelopeModule
     from flightstack.modules.estimator.module import EstimatorModule
-    from flightstack.modules.mixer.module import FailureDetectorModule, MixerModule
+    from flightstack.modules.failure_detector.module import FailureDetectorModule
+    from flightstack.modules.mixer.module import MixerModule
     from flightstack.modules.navigator.module import NavigatorModule
     from flightstack.modules.nmpc.module import NmpcModule
 

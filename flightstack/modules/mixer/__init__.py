@@ -1,1 +1,1 @@
-"""Mixer (rate loop + control allocation + motor outputs) and failure detector modules."""
+"""Mixer module: rate loop + control allocation + motor outputs."""

@@ -1,18 +1,14 @@
 """MixerModule: NMPC plan + state + failure detector -> ActuatorMotors, ControlAllocatorStatus,
-JointCommand, at 250 Hz. (FailureDetectorModule lives beside it.)"""
+JointCommand, at 250 Hz."""
 from __future__ import annotations
 
 from flightstack.bus import Bus
 from flightstack.lib.allocation.mixer import Mixer, MixerInputs
 from flightstack.model.m4 import M4Model
 from flightstack.modules.mixer.config import mixer_config
-from flightstack.modules.mixer.failure_detector import FailureDetectorModule
 from flightstack.params import ParamStore
 from flightstack.topics import (ActuatorMotors, ArmingState, ControlAllocatorStatus, FailureDetectorStatus,
                                 JointCommand, NmpcPlan, VehicleLandDetected, VehicleState, VehicleStatus)
-
-__all__ = ["MixerModule", "FailureDetectorModule"]
-
 
 class MixerModule:
     name = "mixer"

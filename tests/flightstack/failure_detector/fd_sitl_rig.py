@@ -15,7 +15,8 @@ from flightstack.lib.commander.commander import Commander, CommanderInputs, Comm
 from flightstack.lib.geo import LocalProjection
 from flightstack.lib.rotation import quat_to_dcm, quat_to_euler
 from flightstack.model.m4 import NOMINAL, M4Model
-from flightstack.modules.mixer.module import FailureDetectorModule, MixerModule
+from flightstack.modules.failure_detector.module import FailureDetectorModule
+from flightstack.modules.mixer.module import MixerModule
 from flightstack.params import ParamStore
 from flightstack.scheduler import Scheduler
 from flightstack.topics import (ArmingState, FailureDetectorStatus, GroundTruth, NavState, NmpcPlan,

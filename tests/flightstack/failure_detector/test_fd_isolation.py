@@ -9,7 +9,7 @@ from flightstack.lib.failure_detector import (AttitudeCheckConfig, AttitudeFailu
                                               RotorFailureIsolator)
 from flightstack.lib.rotation import euler_to_quat
 from flightstack.model.m4 import NOMINAL
-from flightstack.modules.mixer.module import FailureDetectorModule
+from flightstack.modules.failure_detector.module import FailureDetectorModule
 from flightstack.params import ParamStore
 from flightstack.topics import (ArmingState, FailureDetectorStatus, FailureInjection, NavState, StatusText,
                                 VehicleState, VehicleStatus)

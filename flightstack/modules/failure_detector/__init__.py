@@ -1,0 +1,1 @@
+"""Failure detector module: rotor effectiveness and attitude failure from IMU and motor commands."""
