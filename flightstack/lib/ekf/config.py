@@ -1,7 +1,8 @@
-"""The estimator's tunables, one field per parameter (flightstack/modules/estimator/params.py)."""
+"""The estimator's tunables, one field per parameter (flightstack/modules/estimator/params.py;
+modules/estimator/config.py builds them from the parameter store)."""
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 from flightstack.lib.ekf.filter import EkfNoise
 
@@ -36,23 +37,6 @@ class EstimatorConfig:
     epv_max: float = 2.0
     gps_reset_s: float = 3.0
     zvu_noise: float = 0.05
-
-    PARAM_NAMES = {
-        "gyr_noise": "EKF2_GYR_NOISE", "acc_noise": "EKF2_ACC_NOISE", "gyr_b_noise": "EKF2_GYR_B_NOISE",
-        "acc_b_noise": "EKF2_ACC_B_NOISE", "abl_lim": "EKF2_ABL_LIM",
-        "abias_init": "EKF2_ABIAS_INIT", "gps_p_noise": "EKF2_GPS_P_NOISE", "gps_v_noise": "EKF2_GPS_V_NOISE",
-        "baro_noise": "EKF2_BARO_NOISE", "mag_noise": "EKF2_MAG_NOISE", "mag_decl_deg": "EKF2_MAG_DECL",
-        "gps_p_gate": "EKF2_GPS_P_GATE", "gps_v_gate": "EKF2_GPS_V_GATE", "baro_gate": "EKF2_BARO_GATE",
-        "hdg_gate": "EKF2_HDG_GATE", "gps_delay_ms": "EKF2_GPS_DELAY", "baro_delay_ms": "EKF2_BARO_DELAY",
-        "mag_delay_ms": "EKF2_MAG_DELAY", "req_eph": "EKF2_REQ_EPH", "req_epv": "EKF2_REQ_EPV",
-        "req_nsats": "EKF2_REQ_NSATS", "eph_max": "M4_EKF_EPH_MAX", "evh_max": "M4_EKF_EVH_MAX",
-        "epv_max": "M4_EKF_EPV_MAX", "gps_reset_s": "M4_EKF_GPS_RST",
-        "zvu_noise": "M4_EKF_ZVU_NOISE",
-    }
-
-    @classmethod
-    def from_params(cls, store) -> "EstimatorConfig":
-        return cls(**{f.name: store.get(cls.PARAM_NAMES[f.name]) for f in fields(cls)})
 
     def noise(self) -> EkfNoise:
         return EkfNoise(gyro_noise=self.gyr_noise, accel_noise=self.acc_noise,

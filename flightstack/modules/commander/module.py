@@ -11,8 +11,9 @@ opts: origin = LocalProjection of the estimator's NED origin (default PX4 SITL h
 """
 from __future__ import annotations
 
-from flightstack.lib.commander.commander import Commander, CommanderInputs, CommanderParams
+from flightstack.lib.commander.commander import Commander, CommanderInputs
 from flightstack.lib.geo import LocalProjection
+from flightstack.modules.commander.config import commander_config
 from flightstack.topics import (ActuatorMotors, BatteryStatus, EstimatorStatus, FailureDetectorStatus,
                                 FailureInjection, GcsHeartbeat, HomePosition, ManualControl, Mission,
                                 MissionResult, MissionType, NavigatorCommand, NavigatorStatus,
@@ -34,7 +35,7 @@ class CommanderModule:
     def __init__(self, bus, params, model, **opts):
         self.bus, self.params, self.model = bus, params, model
         origin = opts.get("origin") or LocalProjection()
-        self.core = Commander(CommanderParams.from_store(params), weight_N=model.weight_N, origin=origin)
+        self.core = Commander(commander_config(params), weight_N=model.weight_N, origin=origin)
         self._generation = params.generation
         self._cmd_sub = bus.subscribe(VehicleCommand, maxlen=256)
         self._of_sub = bus.subscribe(OffboardSetpoint, maxlen=256)
@@ -44,12 +45,12 @@ class CommanderModule:
         self._last_pub_us = -PERIODIC_US
 
     def update_params(self) -> None:
-        self.core.set_params(CommanderParams.from_store(self.params))
-        self._generation = self.params.generation
+        if self.params.generation != self._generation:
+            self._generation = self.params.generation
+            self.core.set_params(commander_config(self.params))
 
     def update(self, now_us: int) -> None:
-        if self.params.generation != self._generation:
-            self.update_params()
+        self.update_params()
         for m in self._mission_sub.drain():
             if m.mission_type == MissionType.FENCE:
                 self.core.set_fence(m.items)

@@ -5,19 +5,12 @@ from __future__ import annotations
 import math
 
 from flightstack import mav_enums as mav
-from flightstack.lib.envelope.envelope import Envelope, EnvelopeConfig
+from flightstack.lib.envelope.envelope import Envelope
+from flightstack.modules.envelope.config import envelope_config
 from flightstack.params import ParamStore
 from flightstack.topics import FailureDetectorStatus, FlightEnvelope, StatusText
 
 REPUBLISH_US = 1_000_000
-
-
-def envelope_config(p: ParamStore, full_articulation: bool) -> EnvelopeConfig:
-    g = lambda n: float(p.get(n))  # noqa: E731
-    return EnvelopeConfig(eta_min=g("M4_CA_ETA_MIN"), margin_full=g("M4_ENV_MRG_FULL"),
-                          margin_climb_min=g("M4_ENV_MRG_CLB"), v_up=g("MPC_Z_V_AUTO_UP"),
-                          tilt_share=g("M4_ENV_TILT_SH"), stop_time_s=g("M4_ENV_STOP_T"),
-                          full_articulation=full_articulation)
 
 
 def describe(env: FlightEnvelope) -> str:

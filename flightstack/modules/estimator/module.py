@@ -11,8 +11,9 @@ opts: origin (or projection) = LocalProjection of the NED origin (default PX4 SI
 """
 from __future__ import annotations
 
-from flightstack.lib.ekf import Estimator, EstimatorConfig
+from flightstack.lib.ekf import Estimator
 from flightstack.lib.geo import LocalProjection
+from flightstack.modules.estimator.config import estimator_config
 from flightstack.topics import (EstimatorStates, EstimatorStatus, JointEncoders, SensorBaro, SensorGps,
                                 SensorImu, SensorMag, VehicleLandDetected, VehicleState)
 
@@ -29,19 +30,19 @@ class EstimatorModule:
     def __init__(self, bus, params, model=None, **opts):
         self.bus, self.params, self.model = bus, params, model
         origin = opts.get("origin") or opts.get("projection") or LocalProjection()
-        self.core = Estimator(EstimatorConfig.from_params(params), origin)
+        self.core = Estimator(estimator_config(params), origin)
         self._generation = params.generation
         self._subs = [bus.subscribe(t, maxlen=1024) for t in SENSOR_TOPICS]
         self._last_state_t_us = None
         self._next_states_us = 0
 
     def update_params(self) -> None:
-        self.core.configure(EstimatorConfig.from_params(self.params))
-        self._generation = self.params.generation
+        if self.params.generation != self._generation:
+            self._generation = self.params.generation
+            self.core.configure(estimator_config(self.params))
 
     def update(self, now_us: int) -> None:
-        if self.params.generation != self._generation:
-            self.update_params()
+        self.update_params()
         samples = []
         for sub in self._subs:
             samples.extend(sub.drain())

@@ -15,9 +15,9 @@ from __future__ import annotations
 
 from flightstack import mav_enums as mav
 from flightstack.lib.geo import LocalProjection
-from flightstack.lib.navigator.config import NavigatorParams
 from flightstack.lib.navigator.mission_store import MissionStore
 from flightstack.lib.navigator.navigator import Navigator, NavigatorInputs
+from flightstack.modules.navigator.config import navigator_config
 from flightstack.topics import (FlightEnvelope, HomePosition, ManualControl, Mission, MissionResult, MissionType,
                                 NavigatorCommand, NavigatorStatus, OffboardSetpoint, ReferenceTrajectory,
                                 StatusText, VehicleCommand, VehicleLandDetected, VehicleState, VehicleStatus)
@@ -33,7 +33,7 @@ class NavigatorModule:
     def __init__(self, bus, params, model, **opts):
         self.bus, self.params, self.model = bus, params, model
         self.store = MissionStore(opts.get("storage_dir"))
-        self.core = Navigator(NavigatorParams.from_store(params, model), opts.get("origin") or LocalProjection(),
+        self.core = Navigator(navigator_config(params, model), opts.get("origin") or LocalProjection(),
                               self.store)
         self._generation = params.generation
         self._cmd_sub = bus.subscribe(NavigatorCommand, maxlen=64)
@@ -41,13 +41,13 @@ class NavigatorModule:
         self._republished = False
 
     def update_params(self) -> None:
-        self.core.set_params(NavigatorParams.from_store(self.params, self.model))
-        self._generation = self.params.generation
+        if self.params.generation != self._generation:
+            self._generation = self.params.generation
+            self.core.set_params(navigator_config(self.params, self.model))
 
     def update(self, now_us: int) -> None:
         b = self.bus
-        if self.params.generation != self._generation:
-            self.update_params()
+        self.update_params()
         if not self._republished:
             self._republished = True
             for e in self.store.load_errors:

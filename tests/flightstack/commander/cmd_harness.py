@@ -6,8 +6,9 @@ from dataclasses import replace
 import numpy as np
 
 from flightstack import mav_enums as mav
-from flightstack.lib.commander.commander import Commander, CommanderInputs, CommanderParams
+from flightstack.lib.commander.commander import Commander, CommanderInputs
 from flightstack.model.m4 import NOMINAL
+from flightstack.modules.commander.config import commander_config
 from flightstack.params import ParamStore
 from flightstack.topics import (ActuatorMotors, BatteryStatus, EstimatorStatus, FailureDetectorStatus,
                                 GcsHeartbeat, MissionResult, NavigatorStatus, NavState,
@@ -23,7 +24,7 @@ class Timeline:
         for k, v in (params or {}).items():
             store.set(k, v)
         self.store = store
-        self.c = Commander(CommanderParams.from_store(store), weight_N=WEIGHT)
+        self.c = Commander(commander_config(store), weight_N=WEIGHT)
         self.now_us = 0
         self.p = np.zeros(3)
         self.v = np.zeros(3)

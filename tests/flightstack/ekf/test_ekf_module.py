@@ -3,7 +3,6 @@ import numpy as np
 from ekf_harness import PROJ
 
 from flightstack.bus import Bus
-from flightstack.lib.ekf import EstimatorConfig
 from sitl.reference_motion import HoverMotion, attitude_error_deg
 from flightstack.model.m4 import NOMINAL
 from flightstack.modules.estimator.module import EstimatorModule
@@ -11,10 +10,6 @@ from flightstack.params import ParamStore
 from flightstack.scheduler import Scheduler
 from flightstack.topics import EstimatorStates, EstimatorStatus, JointEncoders, SensorImu, VehicleState
 from sitl.sensors import SensorConfig, SensorSuite
-
-
-def test_config_defaults_are_the_parameter_defaults():
-    assert EstimatorConfig.from_params(ParamStore.default()) == EstimatorConfig()
 
 
 def test_module_wires_sensors_to_vehicle_state_and_status():

@@ -11,7 +11,8 @@ import numpy as np
 
 from flightstack import mav_enums as mav
 from flightstack.bus import Bus
-from flightstack.lib.commander.commander import Commander, CommanderInputs, CommanderParams
+from flightstack.lib.commander.commander import Commander, CommanderInputs
+from flightstack.modules.commander.config import commander_config
 from flightstack.lib.geo import LocalProjection
 from flightstack.lib.rotation import quat_to_dcm, quat_to_euler
 from flightstack.model.m4 import NOMINAL, M4Model
@@ -101,7 +102,7 @@ class Rig:
         self.mixer = self.scheduler.add(MixerModule(bus, self.params, model))
         bus.publish(VehicleStatus(0, NavState.AUTO_LOITER, ArmingState.ARMED))
         # The commander only decodes INJECT_FAILURE here: the rig flies without arming.
-        self.commander = Commander(CommanderParams.from_store(self.params), weight_N=model.weight_N)
+        self.commander = Commander(commander_config(self.params), weight_N=model.weight_N)
         self.runner = LockstepRunner(self.plant, self.sensors, None, bus, self.scheduler, truth_state=True)
         self._fd_sub = bus.subscribe(FailureDetectorStatus, maxlen=100_000)
         self._text_sub = bus.subscribe(StatusText, maxlen=1000)

@@ -214,7 +214,7 @@ def test_injection_goes_through_the_commander_and_is_gated_by_sys_failure_en():
     """The rig has no back door into the plant: with SYS_FAILURE_EN = 0 the commander refuses
     the INJECT_FAILURE and the rotor keeps all of its thrust."""
     from flightstack import mav_enums as mav
-    from flightstack.lib.commander.commander import CommanderParams
+    from flightstack.modules.commander.config import commander_config
 
     rig = Rig(seed=0, params={"SYS_FAILURE_EN": 0})
     try:
@@ -222,7 +222,7 @@ def test_injection_goes_through_the_commander_and_is_gated_by_sys_failure_en():
         rig.run(0.05)
         assert rig.runner.effectiveness.tolist() == [1.0, 1.0, 1.0, 1.0]
         rig.params.set("SYS_FAILURE_EN", 1)
-        rig.commander.set_params(CommanderParams.from_store(rig.params))
+        rig.commander.set_params(commander_config(rig.params))
         assert rig.inject_slow(4, 0.25) == mav.RESULT_ACCEPTED
         rig.run(0.05)
         assert rig.runner.effectiveness.tolist() == [1.0, 1.0, 1.0, 0.75]

@@ -1,0 +1,13 @@
+"""Parameter store -> the envelope core's EnvelopeConfig."""
+from __future__ import annotations
+
+from flightstack.lib.envelope.envelope import EnvelopeConfig
+from flightstack.params import ParamStore
+
+
+def envelope_config(p: ParamStore, full_articulation: bool) -> EnvelopeConfig:
+    g = lambda n: float(p.get(n))  # noqa: E731
+    return EnvelopeConfig(eta_min=g("M4_CA_ETA_MIN"), margin_full=g("M4_ENV_MRG_FULL"),
+                          margin_climb_min=g("M4_ENV_MRG_CLB"), v_up=g("MPC_Z_V_AUTO_UP"),
+                          tilt_share=g("M4_ENV_TILT_SH"), stop_time_s=g("M4_ENV_STOP_T"),
+                          full_articulation=full_articulation)
