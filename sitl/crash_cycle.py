@@ -21,15 +21,20 @@ import time
 
 import numpy as np
 
-from flightstack.topics import MissionItem
+from flightstack import mav_enums as mav
+from flightstack.topics import MissionItem, MissionType
 
 LAT, LON = 473977420, 85455940
-MISSION = [MissionItem(seq=0, frame=6, command=22, param4=float("nan"), x=LAT, y=LON, z=5.0, current=1)] + \
-    [MissionItem(seq=i, frame=6, command=16, param2=0.5, x=LAT + 900 * i, y=LON + 700 * (i % 2), z=5.0)
-     for i in range(1, 5)]
-FENCE = [MissionItem(seq=i, frame=5, command=5001, param1=4.0, x=LAT + dx, y=LON + dy, mission_type=1)
+REL, INT = mav.FRAME_GLOBAL_RELATIVE_ALT_INT, mav.FRAME_GLOBAL_INT
+MISSION = [MissionItem(seq=0, frame=REL, command=mav.NAV_TAKEOFF, param4=float("nan"), x=LAT, y=LON, z=5.0,
+                       current=1)] + \
+    [MissionItem(seq=i, frame=REL, command=mav.NAV_WAYPOINT, param2=0.5, x=LAT + 900 * i, y=LON + 700 * (i % 2),
+                 z=5.0) for i in range(1, 5)]
+FENCE = [MissionItem(seq=i, frame=INT, command=mav.NAV_FENCE_POLYGON_VERTEX_INCLUSION, param1=4.0, x=LAT + dx,
+                     y=LON + dy, mission_type=MissionType.FENCE)
          for i, (dx, dy) in enumerate([(-5000, -5000), (-5000, 5000), (5000, 5000), (5000, -5000)])]
-RALLY = [MissionItem(seq=0, frame=6, command=5100, x=LAT + 300, y=LON - 200, z=15.0, mission_type=2)]
+RALLY = [MissionItem(seq=0, frame=REL, command=mav.NAV_RALLY_POINT, x=LAT + 300, y=LON - 200, z=15.0,
+                     mission_type=MissionType.RALLY)]
 PLANS = {0: MISSION, 1: FENCE, 2: RALLY}
 
 

@@ -291,7 +291,7 @@ class Plant:
         mx, my, mz = g * w[0], g * w[1], g * w[2]
         if self.aero is not None:
             self.aero.apply(self, states, pos, self._state_cache[1], v)
-        for i in range(4):
+        for i in range(N_ROTORS):
             T[i] += alpha * (Tc[i] - T[i])
             Ti = T[i] * eff[i]
             if Ti > 0.0:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import os
 
-from flightstack.topics import MissionResult, VehicleStatus
+from flightstack.topics import ArmingState, MissionResult, VehicleStatus
 
 
 def _gcs_messages(path: str, vehicle_sysid: int = 1):
@@ -71,7 +71,7 @@ def replay_tlog(path: str, out_root: str = "runs", seed: int = 0, timeout_s: flo
         s = sim.bus.latest(VehicleStatus)
         complete = rec.mission_complete_t is not None
         all_sent = state["k"] >= len(gcs)
-        return all_sent and complete and s is not None and int(s.arming_state) == 1
+        return all_sent and complete and s is not None and s.arming_state == ArmingState.DISARMED
     span_s = (gcs[-1][0] - tau0) * 1e-6
     sim.run_until(done, timeout_s=span_s + timeout_s, check_every_s=0.05)
     sim.close()

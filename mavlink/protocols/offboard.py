@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightstack.lib.rotation import quat_to_euler
+from flightstack.mav_enums import FRAME_BODY_NED, FRAME_BODY_OFFSET_NED, FRAME_LOCAL_NED, FRAME_LOCAL_OFFSET_NED
 from flightstack.topics import OffboardSetpoint, VehicleState
 
-FRAME_LOCAL_NED, FRAME_LOCAL_OFFSET_NED, FRAME_BODY_NED, FRAME_BODY_OFFSET_NED = 1, 7, 8, 9
 FRAMES = (FRAME_LOCAL_NED, FRAME_LOCAL_OFFSET_NED, FRAME_BODY_NED, FRAME_BODY_OFFSET_NED)
 IGNORE_POS, IGNORE_VEL, IGNORE_ACC, FORCE, IGNORE_YAW, IGNORE_YAW_RATE = 0x7, 0x38, 0x1C0, 512, 1024, 2048
 _NAMES = ("x", "y", "z", "vx", "vy", "vz")

@@ -16,7 +16,7 @@ import numpy as np
 
 from flightstack import mav_enums as mav
 from flightstack.lib.rotation import tilt_rad
-from flightstack.topics import (MissionResult, VehicleStatus)
+from flightstack.topics import ArmingState, MissionResult, VehicleStatus
 from sitl.scenarios import metrics as metrics_mod
 from sitl.scenarios.plan import build_plan
 from sitl.scenarios.recorder import FlightRecorder
@@ -135,7 +135,7 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
                     sim.now_us * 1e-6 - rec.mission_complete_t > 3.0:
                 break  # a mission that does not land is over once it completes
             s = status()
-            if plan.goal_N is not None and s is not None and int(s.arming_state) == 1 and t_s > 1.0:
+            if plan.goal_N is not None and s is not None and s.arming_state == ArmingState.DISARMED and t_s > 1.0:
                 landed_since = landed_since or sim.now_us
                 if sim.now_us - landed_since > 1_000_000:
                     break
