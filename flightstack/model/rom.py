@@ -16,10 +16,9 @@ where f1 / f2 collect external force / moment about the base origin O minus the 
 masses' velocity-product and joint-acceleration terms. The position state is the base origin
 (hip-plane centre), the same reference point as the plant's ground truth.
 
-Mass models: "plant" (default) splits each leg as m4 does: the link mass half-way along the
-leg and the rotor mass at its end, plus the rod / disc inertias the URDF gives them, so the
-ROM's centre of mass and inertia match the pybullet plant's at every posture; "lumped" puts
-all of leg_mass_kg at the leg end (the thesis' simplification).
+Mass model: each leg is split as m4 does, the link mass half-way along the leg and the rotor
+mass at its end, plus the rod / disc inertias the URDF gives them, so the ROM's centre of
+mass and inertia match the pybullet plant's at every posture.
 
 State  x = [p_N(3), euler(3) roll/pitch/yaw ZYX, phi(4), psi(4), v_N(3), w_B(3),
             phi_dot(4), psi_dot(4)]                                  (28; 20 when sagittal)
@@ -39,7 +38,6 @@ import numpy as np
 from flightstack.model.m4 import FAULT_TOLERANT, N_ROTORS, SPIN, M4Model, rotor_geometry
 
 ARTICULATIONS = ("full", "sagittal")
-MASS_MODELS = ("plant", "lumped")
 N_PARAM = 10  # eta(4), F_dist_N(3), tau_dist_B(3)
 
 
@@ -132,12 +130,9 @@ class Rom:
 
     f(x, u, p) -> x_dot;  rk4(x, u, p, dt) -> x_next (`substeps` RK4 steps over dt)."""
 
-    def __init__(self, model: M4Model, articulation: str = "full", mass_model: str = "plant"):
-        if mass_model not in MASS_MODELS:
-            raise ValueError(f"mass_model must be one of {MASS_MODELS}, got {mass_model!r}")
+    def __init__(self, model: M4Model, articulation: str = "full"):
         self.model = model
         self.articulation = articulation
-        self.mass_model = mass_model
         self.L = layout(articulation)
         self.nx, self.nu, self.np = self.L.nx, self.L.nu, N_PARAM
         self._build()
@@ -161,13 +156,10 @@ class Rom:
         g_B = R.T @ ca.vertcat(0, 0, md.g)
 
         # Each leg carries point masses on its own line r(s) = h + s d(phi) (hip h, unit leg
-        # direction d): link mass at s = L/2 and rotor mass at s = L ("plant"), or all of the
-        # leg at s = L ("lumped"). Only the moments M0, M1, M2 = sum m s^k enter the dynamics.
+        # direction d): link mass at s = L/2 and rotor mass at s = L. Only the moments
+        # M0, M1, M2 = sum m s^k enter the dynamics.
         Lleg = md.leg_length_m
-        if self.mass_model == "plant":
-            masses = ((md.leg_link_mass_kg, Lleg / 2), (md.rotor_mass_kg, Lleg))
-        else:
-            masses = ((md.leg_mass_kg, Lleg),)
+        masses = ((md.leg_link_mass_kg, Lleg / 2), (md.rotor_mass_kg, Lleg))
         M0 = sum(mj for mj, _ in masses)
         M1 = sum(mj * sj for mj, sj in masses)
         M2 = sum(mj * sj * sj for mj, sj in masses)
@@ -196,12 +188,11 @@ class Rom:
             hd = ca.dot(h, d)
             I_pts += (M0 * (ca.dot(h, h) * eye3 - h @ h.T) + M1 * (2 * hd * eye3 - h @ d.T - d @ h.T)
                       + M2 * (eye3 - d @ d.T))
-            if self.mass_model == "plant":
-                ml, mr = md.leg_link_mass_kg, md.rotor_mass_kg
-                rl = md.rotor_thickness_m / 2  # the URDF's rod radius (sitl.urdf.leg_radius_m)
-                I_rot += _axis_inertia(ml * rl * rl / 2, ml * (3 * rl * rl + Lleg * Lleg) / 12, d)
-                Rr, hh = md.rotor_radius_m, md.rotor_thickness_m
-                I_rot += _axis_inertia(mr * Rr * Rr / 2, mr * (3 * Rr * Rr + hh * hh) / 12, n_i)
+            ml, mr = md.leg_link_mass_kg, md.rotor_mass_kg
+            rl = md.rotor_thickness_m / 2  # the URDF's rod radius (sitl.urdf.leg_radius_m)
+            I_rot += _axis_inertia(ml * rl * rl / 2, ml * (3 * rl * rl + Lleg * Lleg) / 12, d)
+            Rr, hh = md.rotor_radius_m, md.rotor_thickness_m
+            I_rot += _axis_inertia(mr * Rr * Rr / 2, mr * (3 * Rr * Rr + hh * hh) / 12, n_i)
             Ti = eta[i] * T[i]
             F_B += Ti * n_i
             tau_O += ca.cross(r_i, Ti * n_i) + SPIN[i] * md.k_moment * Ti * n_i
@@ -267,8 +258,7 @@ class Rom:
     def fingerprint(self) -> str:
         """Hash of everything the symbolic model depends on (compiled-code cache key)."""
         # limits do not enter the dynamics: both thrust profiles share the compiled code
-        text = repr((replace(self.model, limits=FAULT_TOLERANT), self.articulation, self.mass_model,
-                     _SOURCE_TAG))
+        text = repr((replace(self.model, limits=FAULT_TOLERANT), self.articulation, _SOURCE_TAG))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

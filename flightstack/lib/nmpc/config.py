@@ -65,7 +65,6 @@ class NmpcConfig:
     # An RTI step that moves the planned attitude more than this is redone with a stronger
     # proximal term (the linearisation is not trusted that far).
     max_step_rad: float = 0.8
-    mass_model: str = "plant"
     dead_rotor_eta: float = 0.05  # below this estimated effectiveness a rotor is planned at 0
     # A solve slower than this (wall clock) is treated as failed; 0 = off (keeps lockstep runs
     # deterministic).
