@@ -26,3 +26,21 @@ def test_ruff_finds_nothing():
     r = _run([sys.executable, "-m", "ruff", "check", "--no-cache", "flightstack", "sitl", "mavlink", "bench", "tests"])
     assert r.returncode == 0, r.stdout + r.stderr
 
+
+
+def test_no_source_file_over_400_lines():
+    """One job a file: a file that outgrows 400 lines is doing several (split it by job)."""
+    long = {str(p.relative_to(ROOT)): n for pkg in ("flightstack", "sitl", "mavlink", "bench")
+            for p in (ROOT / pkg).rglob("*.py") if (n := len(p.read_text().splitlines())) > 400}
+    assert long == {}
+
+
+def test_tests_never_import_the_benchmarks():
+    """Benchmarks report figures; what a test needs from them lives in the packages."""
+    offenders = []
+    for p in (ROOT / "tests").rglob("*.py"):
+        for line in p.read_text().splitlines():
+            words = line.split()
+            if words[:1] in (["import"], ["from"]) and len(words) > 1 and words[1].split(".")[0] == "bench":
+                offenders.append(f"{p.relative_to(ROOT)}: {line.strip()}")
+    assert offenders == []

@@ -145,7 +145,7 @@ def test_telemetry_keeps_its_rate_during_a_download(vehicle, logs):
 
 def test_mavsdk_log_files_get_entries_and_download(vehicle, tmp_path):
     pytest.importorskip("mavsdk")
-    from bench.log_download import mavsdk_download
+    from mavlink.log_client import mavsdk_download
     h, files = vehicle
     out = tmp_path / "mavsdk.ulg"
     r = mavsdk_download(h.api_cfg.remote_port, str(out), 1, timeout_s=120)
@@ -155,7 +155,7 @@ def test_mavsdk_log_files_get_entries_and_download(vehicle, tmp_path):
 
 def test_mavsdk_with_ten_percent_of_log_data_dropped(vehicle, tmp_path):
     pytest.importorskip("mavsdk")
-    from bench.log_download import LossyRelay, mavsdk_download
+    from mavlink.log_client import LossyRelay, mavsdk_download
     h, files = vehicle
     relay = LossyRelay(h.api_cfg.remote_port, h.api_cfg.bind_port, loss=0.10, seed=5)
     try:

@@ -3,7 +3,7 @@ with a pymavlink ground station sending its 1 Hz heartbeat, while one busy loop 
 hogs the machine. Prints one JSON line: data-link-loss failsafes seen (want 0), the vehicle's
 real-time-factor warnings, vehicle heartbeats received per wall second, sim time flown.
 
-    PYTHONPATH=. .venv/bin/python tests/sitl/busy_link_soak.py [WALL_S]
+    PYTHONPATH=. python tests/sitl/busy_link_soak.py [WALL_S]     # with the project's venv active
 """
 import json
 import os
