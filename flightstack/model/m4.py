@@ -241,12 +241,6 @@ def effectiveness_rows(r, n, km, B):
         B[3, i], B[4, i], B[5, i] = n[i, 0], n[i, 1], n[i, 2]
 
 
-def com_B(model: M4Model, phi: np.ndarray) -> np.ndarray:
-    """Centre of mass in the body frame with the legs lumped at their ends (ROM view)."""
-    r, _ = rotor_geometry_np(model, phi, np.zeros(N_ROTORS))
-    return model.leg_mass_kg * r.sum(axis=0) / model.mass_kg
-
-
 NOMINAL = M4Model()
 
 

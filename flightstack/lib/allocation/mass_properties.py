@@ -1,8 +1,8 @@
 """Posture-dependent mass properties of the M4 (the allocator's and FDI's view).
 
-Same mass split as the NMPC's ROM (flightstack/model/rom.py, mass_model "plant"): per leg the
-link mass half-way along the leg and the rotor mass at its end, with the rod and disc
-inertias the URDF gives them; "lumped" puts leg_mass_kg at the leg end (m4.com_B's view).
+Same mass split as the NMPC's ROM (flightstack/model/rom.py) and the plant: per leg the link
+mass half-way along the leg and the rotor mass at its end, with the rod and disc inertias the
+URDF gives them.
 Everything is in the body frame (FRD) about the base origin O (the hip-plane centre).
 """
 from __future__ import annotations
@@ -13,9 +13,6 @@ import numpy as np
 from numba import njit
 
 from flightstack.model.m4 import N_ROTORS, M4Model, RotorGeometry, rotor_geometry
-
-MASS_MODELS = ("plant", "lumped")
-
 
 @dataclass(frozen=True)
 class MassProperties:
@@ -28,11 +25,10 @@ class MassProperties:
     point_leg: np.ndarray  # [P] leg index
 
 
-def mass_properties(model: M4Model, phi: np.ndarray, psi: np.ndarray,
-                    mass_model: str = "plant") -> MassProperties:
+def mass_properties(model: M4Model, phi: np.ndarray, psi: np.ndarray) -> MassProperties:
     """Mass properties at joint angles phi[4], psi[4] (rad)."""
     return mass_properties_of(model, rotor_geometry(model, np.asarray(phi, dtype=float),
-                                                    np.asarray(psi, dtype=float)), mass_model)
+                                                    np.asarray(psi, dtype=float)))
 
 
 def _rows(t) -> np.ndarray:
@@ -42,30 +38,24 @@ def _rows(t) -> np.ndarray:
     return rows
 
 
-def mass_properties_of(model: M4Model, g: RotorGeometry, mass_model: str = "plant") -> MassProperties:
+def mass_properties_of(model: M4Model, g: RotorGeometry) -> MassProperties:
     """From the legs' geometry (rotor_geometry of all four rotors at once)."""
-    return mass_properties_rows(model, _rows(g.hip), _rows(g.d), _rows(g.dd_dphi), _rows(g.n), mass_model)
+    return mass_properties_rows(model, _rows(g.hip), _rows(g.d), _rows(g.dd_dphi), _rows(g.n))
 
 
-def mass_properties_rows(model: M4Model, hip: np.ndarray, d: np.ndarray, dd_dphi: np.ndarray, n: np.ndarray,
-                         mass_model: str = "plant") -> MassProperties:
+def mass_properties_rows(model: M4Model, hip: np.ndarray, d: np.ndarray, dd_dphi: np.ndarray,
+                         n: np.ndarray) -> MassProperties:
     """From per-rotor geometry rows [4, 3] (hip, leg direction, its phi-derivative, rotor
     axis): the parts along each leg as point masses, plus the rod and disc inertias the URDF
-    gives them ("plant"), or the whole leg mass at its end ("lumped")."""
-    if mass_model not in MASS_MODELS:
-        raise ValueError(f"mass_model must be one of {MASS_MODELS}, got {mass_model!r}")
+    gives them."""
     L = model.leg_length_m
-    if mass_model == "plant":
-        ml, mr = model.leg_link_mass_kg, model.rotor_mass_kg
-        pm, ps = np.array([ml, mr]), np.array([L / 2, L])
-        rl = model.rotor_thickness_m / 2  # sitl.urdf.leg_radius_m
-        la, lp = ml * rl * rl / 2, ml * (3 * rl * rl + L * L) / 12  # link rod: axial, perpendicular
-        R, h = model.rotor_radius_m, model.rotor_thickness_m
-        ra, rp = mr * R * R / 2, mr * (3 * R * R + h * h) / 12  # rotor disc
-        axial = np.array([N_ROTORS * (lp + rp), la - lp, ra - rp])
-    else:
-        pm, ps = np.array([model.leg_mass_kg]), np.array([L])
-        axial = np.zeros(3)
+    ml, mr = model.leg_link_mass_kg, model.rotor_mass_kg
+    pm, ps = np.array([ml, mr]), np.array([L / 2, L])
+    rl = model.rotor_thickness_m / 2  # sitl.urdf.leg_radius_m
+    la, lp = ml * rl * rl / 2, ml * (3 * rl * rl + L * L) / 12  # link rod: axial, perpendicular
+    R, h = model.rotor_radius_m, model.rotor_thickness_m
+    ra, rp = mr * R * R / 2, mr * (3 * R * R + h * h) / 12  # rotor disc
+    axial = np.array([N_ROTORS * (lp + rp), la - lp, ra - rp])
     n_pts = N_ROTORS * len(pm)
     com, I_c = np.empty(3), np.empty((3, 3))
     m_pts, r_pts, dr_pts = np.empty(n_pts), np.empty((n_pts, 3)), np.empty((n_pts, 3))

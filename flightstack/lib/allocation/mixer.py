@@ -40,7 +40,6 @@ class MixerConfig:
     failure_mode: int = 2
     eta_min: float = 0.15
     probe_thrust_N: float = 3.0
-    mass_model: str = "plant"
 
 
 @dataclass(frozen=True)
@@ -81,7 +80,7 @@ class Mixer:
         """posture: the vehicle's shared posture term (one is made if not given)."""
         self.model = model
         self.config = config
-        self.posture = posture if posture is not None else PostureTerms(model, config.mass_model)
+        self.posture = posture if posture is not None else PostureTerms(model)
         self.allocator = ControlAllocator(N_ROTORS, config.allocator)
         self.rate = RateController(config.rate)
         self.rejected_count = 0
@@ -96,8 +95,6 @@ class Mixer:
             raise ValueError(f"failure_mode must be one of {FAILURE_MODES}, got {config.failure_mode}")
         self.allocator.configure(config.allocator)
         self.rate.configure(config.rate)
-        if config.mass_model != self.posture.mass_model:
-            self.posture = PostureTerms(self.model, config.mass_model)
         self.config = config
 
     @property

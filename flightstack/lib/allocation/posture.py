@@ -32,8 +32,7 @@ class Posture:
     B_c: np.ndarray  # 6x4 effectiveness, moments about the centre of mass
 
 
-def posture_term(model: M4Model, phi: np.ndarray, psi: np.ndarray,
-                 mass_model: str = "plant") -> tuple[MassProperties, np.ndarray]:
+def posture_term(model: M4Model, phi: np.ndarray, psi: np.ndarray) -> tuple[MassProperties, np.ndarray]:
     """(mass properties, B about the centre of mass) at joint angles phi[4], psi[4], from one
     evaluation of the legs' geometry (per rotor in floats: numpy's per-call cost on 4-vectors
     would dominate at 250 Hz)."""
@@ -41,16 +40,15 @@ def posture_term(model: M4Model, phi: np.ndarray, psi: np.ndarray,
     gs = [rotor_geometry(model, phi_l[i], psi_l[i], i=i, m=math) for i in range(len(phi_l))]
     rows = np.array([(*g.hip, *g.d, *g.dd_dphi, *g.n, *g.r) for g in gs])
     hip, d, dd, n, r = (np.ascontiguousarray(rows[:, k:k + 3]) for k in range(0, 15, 3))
-    mp = mass_properties_rows(model, hip, d, dd, n, mass_model)
+    mp = mass_properties_rows(model, hip, d, dd, n)
     B = np.empty((6, len(gs)))
     effectiveness_rows(r, n, _SPIN_K * model.k_moment, B)
     return mp, shift_moments(B, mp.com_B)
 
 
 class PostureTerms:
-    def __init__(self, model: M4Model, mass_model: str = "plant"):
+    def __init__(self, model: M4Model):
         self.model = model
-        self.mass_model = mass_model
         self._key: tuple | None = None
         self._term: Posture | None = None
         self.computed = 0  # how many postures were computed (tests, bench)
@@ -62,7 +60,7 @@ class PostureTerms:
         if key != self._key:
             q = steps * QUANTUM_RAD
             phi_q, psi_q = q[:4], q[4:]
-            mp, B_c = posture_term(self.model, phi_q, psi_q, self.mass_model)
+            mp, B_c = posture_term(self.model, phi_q, psi_q)
             self._term = Posture(phi_q, psi_q, mp, B_c)
             self._key = key
             self.computed += 1

@@ -48,7 +48,6 @@ class EstimatorConfig:
     tau_unc: float = 0.5
     inertia_unc: float = 0.2
     k_moment_unc: float = 0.15  # the rotors' shared reaction-moment coefficient
-    mass_model: str = "plant"
     # IMU white noise (the EKF's EKF2_GYR_NOISE / EKF2_ACC_NOISE) for the raw-sample
     # covariance, inflated by raw_noise_scale for vibration and unmodelled terms.
     gyro_noise_rad_s: float = 0.003
@@ -86,7 +85,7 @@ class EffectivenessEstimator:
         self.updates = 0
         self.raw = None  # (y, Phi, R) of the newest sample, unfiltered
         # Mass properties and B about the centre of mass, shared with the mixer when given.
-        self.posture = posture if posture is not None else PostureTerms(model, config.mass_model)
+        self.posture = posture if posture is not None else PostureTerms(model)
         self._reset_signal()
 
     def _reset_signal(self) -> None:

@@ -13,39 +13,13 @@ rotor with eta between 0.05 and M4_CA_ETA_MIN is planned by the NMPC and removed
 which re-allocates its share."""
 from __future__ import annotations
 
-from dataclasses import replace
-
-
 from flightstack.bus import Bus
-from flightstack.lib.nmpc import config as nmpc_config
 from flightstack.lib.nmpc.controller import NmpcController
 from flightstack.model.m4 import M4Model
+from flightstack.modules.nmpc.config import nmpc_config
 from flightstack.params import ParamStore
 from flightstack.topics import (ArmingState, ControlAllocatorStatus, FailureDetectorStatus, NmpcPlan,
                                 ReferenceTrajectory, VehicleLandDetected, VehicleState, VehicleStatus)
-
-# M4_NMPC_FAULT -> fault_info. "effectiveness + observer" (config.disturbance_observer) is
-# not offered: it fixes a stale estimate in isolation but destabilised the full stack at
-# touchdown in stage2-waypoints.
-_FAULT_INFO = ("none", "effectiveness", "disturbance")
-
-
-def config_from_params(params: ParamStore, articulation: str | None = None) -> nmpc_config.NmpcConfig:
-    g = params.get
-    if articulation is None:
-        articulation = "full" if int(g("M4_ARTICULATION")) == 1 else "sagittal"
-    profile = "agile" if int(g("M4_CONFIG")) == 1 else "fault_tolerant"
-    cfg = nmpc_config.make(profile, articulation, N=int(g("M4_NMPC_N")), dt_s=float(g("M4_NMPC_DT")),
-                           fault_info=_FAULT_INFO[int(g("M4_NMPC_FAULT"))],
-                           weights_scale=float(g("M4_NMPC_W_SCALE")),
-                           max_qp_iter=int(g("M4_NMPC_QP_ITER")), deadline_us=int(g("M4_NMPC_DL_US")))
-    w = cfg.weights
-    kp, ka, ky = float(g("M4_NMPC_W_POS")), float(g("M4_NMPC_W_ATT")), float(g("M4_NMPC_W_YAW"))
-    w = replace(w, pos_xy=w.pos_xy * kp, pos_z=w.pos_z * kp, vel_xy=w.vel_xy * kp, vel_z=w.vel_z * kp,
-                roll_pitch=w.roll_pitch * ka, rate_roll_pitch=w.rate_roll_pitch * ka,
-                yaw=w.yaw * ky, rate_yaw=w.rate_yaw * ky)
-    return cfg.with_(weights=w)
-
 
 class NmpcModule:
     name = "nmpc"
@@ -72,7 +46,7 @@ class NmpcModule:
         if self.params.generation == self._generation:
             return
         self._generation = self.params.generation
-        cfg = config_from_params(self.params, self.articulation)
+        cfg = nmpc_config(self.params, self.articulation)
         if self.controller is not None and self.controller.cfg == cfg:
             return
         # A new configuration builds a new OCP (compiled code is cached on disk by its hash);

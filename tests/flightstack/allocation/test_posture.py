@@ -5,7 +5,7 @@ import numpy as np
 from flightstack.lib.allocation.effectiveness import shift_moments
 from flightstack.lib.allocation.mass_properties import mass_properties
 from flightstack.lib.allocation.posture import QUANTUM_RAD, PostureTerms
-from flightstack.model.m4 import NOMINAL, com_B, effectiveness_matrix
+from flightstack.model.m4 import NOMINAL, effectiveness_matrix
 
 
 def test_term_is_the_mass_properties_and_b_at_the_quantised_posture():
@@ -31,12 +31,13 @@ def test_shared_term_does_not_depend_on_who_asked_first():
     assert a.computed == 2  # two quanta away: recomputed
 
 
-def test_mass_properties_symmetric_positive_and_lumped_com_is_m4s():
+def test_mass_properties_symmetric_positive():
     phi, psi = np.array([0.2, 0.9, 0.4, 0.1]), np.array([0.5, 0.0, 1.2, 0.3])
     mp = mass_properties(NOMINAL, phi, psi)
     assert abs(mp.mass_kg - NOMINAL.mass_kg) < 1e-12
     assert np.array_equal(mp.inertia_com_B, mp.inertia_com_B.T)
     assert np.all(np.linalg.eigvalsh(mp.inertia_com_B) > 0)
     assert mp.point_r_B.shape == (8, 3) and list(mp.point_leg) == [0, 0, 1, 1, 2, 2, 3, 3]
-    # the lumped model puts all of each leg at its end: its centre of mass is m4.com_B's
-    np.testing.assert_allclose(mass_properties(NOMINAL, phi, psi, "lumped").com_B, com_B(NOMINAL, phi), atol=1e-15)
+    # the centre of mass is the mass-weighted mean of the body (at O) and the point masses
+    np.testing.assert_allclose(mp.com_B, (mp.point_mass_kg[:, None] * mp.point_r_B).sum(axis=0) / mp.mass_kg,
+                               atol=1e-15)

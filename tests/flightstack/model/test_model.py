@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from flightstack.model.m4 import (AGILE, FAULT_TOLERANT, NOMINAL, Limits, M4Model, ModelError, com_B,
+from flightstack.lib.allocation.mass_properties import mass_properties
+from flightstack.model.m4 import (AGILE, FAULT_TOLERANT, NOMINAL, Limits, M4Model, ModelError,
                                   effectiveness_matrix, rotor_geometry_np)
 
 
@@ -42,7 +43,7 @@ def test_thesis_numbers():
 def test_nominal_posture_axes_up_and_com_in_hip_plane():
     r, n = rotor_geometry_np(NOMINAL, np.zeros(4), np.zeros(4))
     np.testing.assert_allclose(n, np.tile([0, 0, -1.0], (4, 1)))
-    np.testing.assert_allclose(com_B(NOMINAL, np.zeros(4)), 0.0, atol=1e-15)
+    np.testing.assert_allclose(mass_properties(NOMINAL, np.zeros(4), np.zeros(4)).com_B, 0.0, atol=1e-15)
     B = effectiveness_matrix(NOMINAL, np.zeros(4), np.zeros(4))
     # Equal thrusts: pure upward force, no torque.
     np.testing.assert_allclose(B @ np.full(4, NOMINAL.hover_thrust_N), [0, 0, 0, 0, 0, -NOMINAL.weight_N],

@@ -82,13 +82,13 @@ def test_rom_layout_and_hover_equilibrium():
 
 
 def test_rom_posture_moves_centre_of_mass():
-    """Swinging the rear legs down moves the COM forward (as m4.com_B says) and the rear
+    """Swinging the rear legs down moves the COM forward (as the mass properties say) and the rear
     rotors inward: equal hover thrusts then pitch the nose up (front rotors have the longer
     lever arm) and push the body backward (rear thrust axes tilt aft)."""
-    from flightstack.model.m4 import com_B
+    from flightstack.lib.allocation.mass_properties import mass_properties
 
     phi = np.array([0.0, 0.8, 0.0, 0.8])  # rear legs (2 and 4) down
-    assert com_B(NOMINAL, phi)[0] > 0
+    assert mass_properties(NOMINAL, phi, np.zeros(4)).com_B[0] > 0
     rom = Rom(NOMINAL, "full")
     x = rom.state(np.zeros(3), np.zeros(3), phi, np.zeros(4), np.zeros(3), np.zeros(3), np.zeros(4), np.zeros(4))
     u = rom.hover_input()

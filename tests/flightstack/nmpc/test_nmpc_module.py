@@ -6,7 +6,8 @@ import pytest
 from flightstack.bus import Bus
 from flightstack.lib.rotation import euler_to_quat
 from flightstack.model.m4 import NOMINAL
-from flightstack.modules.nmpc.module import NmpcModule, config_from_params
+from flightstack.modules.nmpc.config import nmpc_config
+from flightstack.modules.nmpc.module import NmpcModule
 from flightstack.params import ParamError, ParamStore
 from flightstack.scheduler import Scheduler
 from flightstack.topics import (ArmingState, FailureDetectorStatus, JointCommand, NmpcPlan, ReferenceTrajectory,
@@ -79,7 +80,7 @@ def test_params_shape_the_controller(setup):
     mod.update_params()
     cfg = mod.controller.cfg
     assert cfg.articulation == "sagittal" and cfg.weights.yaw == 0.0  # yaw free
-    assert cfg.weights.roll_pitch == pytest.approx(2.0 * config_from_params(ParamStore.default()).weights.roll_pitch)
+    assert cfg.weights.roll_pitch == pytest.approx(2.0 * nmpc_config(ParamStore.default()).weights.roll_pitch)
     bus.publish(vstate(400_000))
     mod.update(400_000)
     p = bus.latest(NmpcPlan)
