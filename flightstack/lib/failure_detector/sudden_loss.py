@@ -13,7 +13,10 @@ log-likelihood ratio of "rotor i lost a further fraction d" against "nothing cha
 best g passes `g_min`, its fraction is at least `loss_min`, the same rotor and change point
 hold for `confirm` samples, and rotor i explains the residual: what is left after removing it
 (NIS minus g) stays noise-sized. Anything else — a ground contact, a gust, an unmodelled
-manoeuvre — leaves a residual no single rotor explains, and is not called a loss.
+manoeuvre — leaves a residual no single rotor explains, and is not called a loss. The
+fraction the estimate jumps by leaves out the sample the loss happened in: the IMU averages
+over its interval, so that sample shows only part of the loss (a complete loss read there
+moved the estimate to about 0.5 and left the rest to the slow path, 60 ms later).
 """
 from __future__ import annotations
 
@@ -82,9 +85,9 @@ class SuddenLossDetector:
         self._a[-1], self._b[-1], self._nis[-1] = a1, b1, nis1
         self._count = min(self._count + 1, c.window)
         # Every change point at once (kernels.glr_best).
-        i, d, g = kernels.glr_best(self._a, self._b, self._nis, self._count, c.loss_min, c.explain_max_per_dof,
-                                   t_s < self._hold_until_s)
-        best = SuddenLoss(int(i), float(d), float(g)) if i >= 0 else None
+        i, _, g, d_after = kernels.glr_best(self._a, self._b, self._nis, self._count, c.loss_min,
+                                            c.explain_max_per_dof, t_s < self._hold_until_s)
+        best = SuddenLoss(int(i), float(d_after), float(g)) if i >= 0 else None
         self.g_last = 0.0 if best is None else best.g
         if best is None or best.g < c.g_min:
             self._candidate = None
