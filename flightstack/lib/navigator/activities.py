@@ -15,6 +15,7 @@ from flightstack.lib.navigator.refs import BrakeRef, DescentRef, HoldRef, RefSou
 from flightstack.topics import HomePosition, SetpointType
 
 BRAKE_MIN_SPEED = 0.3
+HOLD_REANCHOR_M = 0.5  # a brake that ends farther than this from its plan holds where it stopped
 
 
 @dataclass
@@ -129,6 +130,12 @@ class Loiter(Activity):
 
     def step(self, ctx):
         self.src.advance(ctx.now_us, ctx.p, ctx.v)
+        src = self.src
+        if isinstance(src, BrakeRef) and src.done and float(np.linalg.norm(ctx.v)) < BRAKE_MIN_SPEED and \
+                float(np.linalg.norm(ctx.p[:2] - src.end[:2])) > HOLD_REANCHOR_M:
+            # Stopped past the planned point (a vehicle that just lost a rotor brakes slower than
+            # planned): hold where it came to rest rather than fly back, at the planned altitude.
+            self.src = HoldRef(np.array([ctx.p[0], ctx.p[1], src.end[2]]))
         if self._repositioning and self.src.done:
             self.kind = SetpointType.LOITER
             self.follows_path = False
