@@ -145,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--truth-state", action="store_true", help="the graph without the estimator")
     p.set_defaults(func=cmd_wiring)
 
-    for mod in ("mavlink.cli", "sitl.campaign.cli", "sitl.viewer.cli"):  # each area registers its own commands
+    for mod in ("mavlink.cli", "sitl.campaign.cli", "sitl.campaign.envelope_map", "sitl.viewer.cli"):  # each area registers its own commands
         __import__(mod, fromlist=["register"]).register(sub)
 
     a = ap.parse_args(argv)

@@ -43,12 +43,14 @@ def _check_resume(camp: Campaign, plan: list[RunSpec], results: ResultsCsv) -> N
 
 def run_campaign(path: str | Campaign, out_dir: str | Path | None = None, workers: int | None = None,
                  ray_address: str | None = None, retry_errors: bool = False, progress: bool = True,
-                 runner: str | None = None, plots: bool = True) -> dict:
+                 runner: str | None = None, plots: bool = True, limit: int | None = None) -> dict:
     camp = load(path) if isinstance(path, (str, os.PathLike)) else path
     if runner:
         camp = dataclasses.replace(camp, runner=runner)
     plan = camp.expand()
-    validate_plan(camp, plan)
+    validate_plan(camp, plan)  # the whole plan, also when only a sample flies
+    full = len(plan)
+    plan = plan[:limit] if limit else plan
     try:
         resolve(camp.runner)  # a runner that cannot import fails here, not 200 times
     except RunnerError as e:
@@ -94,6 +96,8 @@ def run_campaign(path: str | Campaign, out_dir: str | Path | None = None, worker
         bar.draw(final=True)
         summary = summarise(camp, plan, results, time.monotonic() - t0, executed)
         summary["out_dir"] = str(out)
+        if len(plan) < full:
+            summary["sample_of"] = full
         summary["backend"] = f"ray:{ray_address}" if ray_address else f"local:{workers or os.cpu_count()}"
         if plots:
             try:

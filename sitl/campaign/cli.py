@@ -17,6 +17,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--retry-errors", action="store_true", help="on resume, re-run the runs that crashed")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--limit", type=int, default=None, metavar="N",
+                   help="fly only the plan's first N runs (a seeded sample; the same command with a larger N "
+                        "or none resumes)")
 
 
 def _on_sigterm(signum, frame):
@@ -28,13 +31,15 @@ def cmd_campaign(a) -> int:
 
     if a.workers is not None and a.workers < 1:
         raise ValueError("--workers must be at least 1")
+    if a.limit is not None and a.limit < 1:
+        raise ValueError("--limit must be at least 1")
     old = signal.signal(signal.SIGTERM, _on_sigterm)
     # Ctrl-C stops the campaign and keeps the finished rows, even when started from a shell
     # that hands its background jobs SIGINT ignored (Python then installs no handler).
     old_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         s = run_campaign(a.file, out_dir=a.out, workers=a.workers, ray_address=a.ray,
-                         retry_errors=a.retry_errors, progress=not a.quiet, runner=a.runner)
+                         retry_errors=a.retry_errors, progress=not a.quiet, runner=a.runner, limit=a.limit)
     finally:
         signal.signal(signal.SIGTERM, old)
         signal.signal(signal.SIGINT, old_int)
@@ -45,6 +50,7 @@ def cmd_campaign(a) -> int:
     print(f"campaign {s['campaign']}: {s['passed']}/{s['runs_completed']} passed "
           f"({100 * rate:.1f} %), {s['failed']} failed, {s['errors']} errors"
           + ("" if s["complete"] else f" ({s['runs_planned'] - s['runs_completed']} runs not done)")
+          + (f", a sample of {s['runs_planned']} of the {s['sample_of']} planned" if s.get("sample_of") else "")
           if rate is not None else f"campaign {s['campaign']}: no runs completed")
     for key, groups in s["by"].items():
         print(f"  by {key}: " + ", ".join(f"{k} {100 * g['success_rate']:.0f} % ({g['runs']})"

@@ -172,6 +172,16 @@ def _dimension(src: str, key: str, v: Any) -> Dimension:
     return Dimension(key, "const", (v,))
 
 
+def _beside(src: str, v: Any) -> Any:
+    """Scenario files named relative to the campaign file (built-in names pass unchanged)."""
+    if isinstance(v, list):
+        return [_beside(src, x) for x in v]
+    if isinstance(v, str) and v.endswith(".toml") and not Path(v).is_absolute() and src != "<inline>" \
+            and (Path(src).parent / v).exists():
+        return str(Path(src).parent / v)
+    return v
+
+
 def parse(data: dict[str, Any], src: str = "<inline>", text: str = "") -> Campaign:
     unknown = set(data) - {"campaign", "sweep"}
     if unknown:
@@ -195,7 +205,7 @@ def parse(data: dict[str, Any], src: str = "<inline>", text: str = "") -> Campai
             validate_key(key)
         except CampaignError as e:
             raise CampaignError(f"{src}: [sweep] {e}") from None
-    dims = tuple(_dimension(src, k, v) for k, v in sweep.items())
+    dims = tuple(_dimension(src, k, _beside(src, v) if k == "scenario" else v) for k, v in sweep.items())
     scenario = c.get("scenario")
     if scenario is None and "scenario" not in sweep:
         raise CampaignError(f"{src}: [campaign] scenario is missing (a built-in name or a file)")

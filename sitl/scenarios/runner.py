@@ -11,6 +11,7 @@ import math
 import os
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -21,6 +22,7 @@ from sitl.scenarios import metrics as metrics_mod
 from sitl.scenarios.plan import build_plan
 from sitl.scenarios.recorder import FlightRecorder
 from sitl.scenarios.run_folder import public, write_run_folder, write_trace
+from sitl.scenarios.scenario import PROGRESSIVE_STEP_S
 from sitl.scenarios.schema import Scenario, apply_overrides, load
 
 
@@ -31,7 +33,11 @@ def resolve_faults(scn: Scenario, rng: np.random.Generator) -> list:
             t = float(rng.uniform(*f.time_window_s))
         else:
             t = f.time_s
-        out.append((t, f))
+        if f.progressive:  # thirds of the final loss, PROGRESSIVE_STEP_S apart
+            out += [(t + k * PROGRESSIVE_STEP_S, replace(f, lost_fraction=f.lost_fraction * (k + 1) / 3))
+                    for k in range(3)]
+        else:
+            out.append((t, f))
     return out
 
 

@@ -12,6 +12,10 @@ class Fault:
     rotor: int = 4  # 1-based
     lost_fraction: float = 1.0  # 0..1 loss of effectiveness
     time_window_s: tuple[float, float] | None = None  # uniform random time (seeded)
+    progressive: bool = False  # the loss grows to lost_fraction in thirds, PROGRESSIVE_STEP_S apart
+
+
+PROGRESSIVE_STEP_S = 2.0  # the thesis's stage 2 schedule: 33 / 66 / 100 % two seconds apart
 
 
 @dataclass(frozen=True)

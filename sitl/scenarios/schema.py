@@ -110,7 +110,7 @@ KEYS: tuple[Key, ...] = (
     Key("initial.takeoff_alt_m", "takeoff_alt_m", "float", 1.0, 100.0, override="takeoff_alt_m"),
     Key("wind.N", "wind_N", "vec3", -WIND_MAX_M_S, WIND_MAX_M_S, override="wind.N",
         why="steady wind per axis, m/s"),
-    Key("wind.gust_std_m_s", "gust_std_m_s", "float", 0.0, 5.0,
+    Key("wind.gust_std_m_s", "gust_std_m_s", "float", 0.0, 5.0, override="wind.gust_std_m_s",
         why="Dryden turbulence, horizontal intensity, m/s"),
     Key("sensors.noise_scale", "sensor_noise_scale", "float", 0, 100, override="sensor_noise_scale"),
     Key("waypoints.hold_s", "waypoints.hold_s", "float", 0, 600),
@@ -119,8 +119,7 @@ KEYS: tuple[Key, ...] = (
     Key("waypoints.land", "waypoints.land", "bool"),
     Key("turn.angle_deg", "turn.angle_deg", "float", 0, 180, override="turn.angle_deg"),
     Key("turn.speed_m_s", "turn.speed_m_s", "float", 0.5, 30, override="turn.speed_m_s"),
-    Key("turn.entry_m", "turn.entry_m", "float", 5, 500),
-    Key("turn.exit_m", "turn.exit_m", "float", 5, 500),
+    Key("turn.entry_m", "turn.entry_m", "float", 5, 500), Key("turn.exit_m", "turn.exit_m", "float", 5, 500),
     Key("turn.acceptance_m", "turn.acceptance_m", "float", 0.1, 50),
 )
 # One [[fault]] table (time_s may also be a [min, max] window).
@@ -130,6 +129,7 @@ FAULT_KEYS: tuple[Key, ...] = (
     Key("fault.rotor", "rotor", "int", 1, N_ROTORS, override="fault.rotor", why=f"the M4 has rotors 1..{N_ROTORS}"),
     Key("fault.lost_fraction", "lost_fraction", "float", 0.0, 1.0, override="fault.lost_fraction",
         why="share of the rotor's thrust lost"),
+    Key("fault.progressive", "progressive", "bool", override="fault.progressive"),  # in thirds, 2 s apart
 )
 # Each section: the table keys besides the plain ones, and when the TOML writer includes it.
 _SECTIONS: dict[str, tuple[tuple[str, ...], Any]] = {
@@ -221,6 +221,8 @@ def _check_whole(src: str, scn: Scenario) -> Scenario:
     for i, f in enumerate(scn.faults):
         if f.at_waypoint is not None and scn.kind not in ("waypoints", "mission"):
             raise _fail(src, f"fault[{i}].at_waypoint", "only waypoint scenarios have waypoints")
+        if f.progressive and f.time_s is None:
+            raise _fail(src, f"fault[{i}].progressive", "a progressive loss needs a fixed time_s to start from")
     _check_schedule(src, scn.faults)
     from sitl.aero import WindError, check_wind
     try:
@@ -307,11 +309,13 @@ def validate_key(key: str) -> None:
 def _override_faults(src: str, key: str, v, faults: list[Fault]) -> list[Fault]:
     """fault.rotor applies to every fault; fault.time_s moves the schedule so its first
     fault happens then; fault.lost_fraction sets the final one."""
-    value = _BY_OVERRIDE[key].check(src, key, v)
+    value = _BY_OVERRIDE[key].check(src, key, v, from_cli=True)
     if key == "fault.rotor":
         return [replace(f, rotor=value) for f in faults]
     if key == "fault.lost_fraction":
         return faults[:-1] + [replace(faults[-1], lost_fraction=value)]
+    if key == "fault.progressive":
+        return [replace(f, progressive=value) for f in faults]
     first = faults[0].time_s if faults[0].time_s is not None else (
         faults[0].time_window_s[0] if faults[0].time_window_s else value)
     return [replace(f, time_s=(f.time_s - first + value) if f.time_s is not None else value,
@@ -380,6 +384,7 @@ def to_toml_dict(scn: Scenario) -> dict[str, Any]:
     fl = []
     for f in scn.faults:
         e: dict[str, Any] = {"rotor": f.rotor, "lost_fraction": f.lost_fraction}
+        e.update({"progressive": True} if f.progressive else {})
         if f.at_waypoint is not None:
             e["at_waypoint"] = f.at_waypoint
         elif f.time_window_s is not None:

@@ -102,6 +102,8 @@ HOVER = '[scenario]\nname="x"\n'
     (HOVER + "[[fault]]\ntime_s=1\nlost_fraction=-0.2\n", "fault[0].lost_fraction", "outside [0.0, 1.0]"),
     (HOVER + "[[fault]]\ntime_s=1\nrotor=2.5\n", "fault[0].rotor", "integer"),
     (HOVER + "truth_state=1\n", "scenario.truth_state", "true or false"),
+    ('[scenario]\nname="x"\nkind="waypoints"\n[waypoints]\npoints_N=[[0,0,-5]]\n'
+     "[[fault]]\nat_waypoint=1\nprogressive=true\n", "fault[0].progressive", "needs a fixed time_s"),
 ])
 def test_bad_schedules_and_settings_are_refused_naming_key_and_file(tmp_path, body, key, why):
     path = _write(tmp_path, body)
@@ -141,3 +143,16 @@ def test_one_table_drives_parse_overrides_and_the_toml_writer():
         if section in d:
             assert name in d[section], k.toml
     assert schema.parse(d, s.source) == s
+
+
+def test_a_progressive_loss_flies_in_thirds_two_seconds_apart():
+    import numpy as np
+
+    from sitl.scenarios.runner import resolve_faults
+    s = schema.apply_overrides(schema.load("rotor-loss-hover"), {"fault.lost_fraction": 0.66,
+                                                                 "fault.progressive": True, "fault.rotor": 2})
+    steps = [(t, f.rotor, round(f.lost_fraction, 4)) for t, f in resolve_faults(s, np.random.default_rng(0))]
+    assert steps == [(2.0, 2, 0.22), (4.0, 2, 0.44), (6.0, 2, 0.66)]
+    assert schema.to_toml_dict(s)["fault"][0]["progressive"] is True
+    sudden = schema.apply_overrides(s, {"fault.progressive": False})
+    assert [(t, f.lost_fraction) for t, f in resolve_faults(sudden, np.random.default_rng(0))] == [(2.0, 0.66)]
