@@ -121,3 +121,19 @@ def test_cli_registers_the_campaign_subcommand(tmp_path):
     bad.write_text('[campaign]\nname = "b"\nscenario = "stage2-hover"\n[sweep]\n"nope" = [1]\n')
     p = subprocess.run([sys.executable, "-m", "sitl.campaign", str(bad)], capture_output=True, text=True)
     assert p.returncode == 2 and "nope" in p.stderr and not os.path.exists("runs/campaign-b")
+
+
+def test_a_limited_campaign_flies_a_seeded_sample_and_a_larger_limit_resumes_it(tmp_path):
+    f = write(tmp_path, "quick", {"fault.rotor": "[1, 2, 3, 4]", "fault.time_s": "{min = 1.0, max = 5.0}"},
+              runs=20, seed=3)
+    out = tmp_path / "out"
+    s = run_campaign(str(f), out_dir=out, workers=1, progress=False, limit=4)
+    assert s["runs_completed"] == s["runs_planned"] == 4 and s["sample_of"] == 20 and s["complete"]
+    assert sorted(x["run_id"] for x in rows(out)) == ["00000", "00001", "00002", "00003"]
+    s = run_campaign(str(f), out_dir=out, workers=1, progress=False, limit=6)
+    assert s["this_session"]["runs"] == 2 and s["runs_completed"] == 6  # the first four kept
+    full = run_campaign(str(f), out_dir=tmp_path / "all", workers=1, progress=False)
+    assert "sample_of" not in full
+    by_id = {x["run_id"]: x for x in rows(tmp_path / "all")}
+    for x in rows(out):  # the sample is the full campaign's first runs, value for value
+        assert x["set:fault.time_s"] == by_id[x["run_id"]]["set:fault.time_s"] and x["seed"] == by_id[x["run_id"]]["seed"]
