@@ -66,6 +66,7 @@ class _Flight:
         tilt = max(math.degrees(tilt_rad(g.q_NB)) for g in airborne)
         rate = max(math.degrees(float(np.linalg.norm(g.w_B))) for g in airborne)
         assert tilt <= 20.0 and rate <= 200.0, (tilt, rate)
+        print(f"\nrotor {self.rotor}: tilt {tilt:.1f} deg, body rate {rate:.0f} deg/s", end="")
 
     def heard(self, *fragments: str) -> None:
         for f in fragments:
@@ -90,7 +91,9 @@ def test_warn_keeps_flying_the_mission_to_its_landing(flight):
     assert int(flight.status().arming_state) == 1, "did not land and disarm"
     assert set(flight.nav) == {NavState.AUTO_MISSION}  # a warning, no mode change
     flight.check_attitude()
-    assert float(np.linalg.norm(flight.truth[-1].p_N[:2] - [GOAL_N_M, 0.0])) <= 1.0
+    err = float(np.linalg.norm(flight.truth[-1].p_N[:2] - [GOAL_N_M, 0.0]))
+    print(f", landed {err:.2f} m from the mission's goal")
+    assert err <= 1.0
     flight.heard("Warning: motor failure detected", f"Motor {flight.rotor} failure detected", "Envelope: thrust margin")
 
 
@@ -107,7 +110,9 @@ def test_hold_stops_and_stays(flight):
     assert speed[rest] < 0.3 and rest < len(p) - 60, "never came to rest with 3 s of holding left"
     assert float(np.linalg.norm(p[rest, :2] - p_fault[:2])) < 7.0  # braked from 3 m/s
     held = p[rest]
-    assert float(np.linalg.norm(p[rest:] - held, axis=1).max()) <= 1.0
+    drift = float(np.linalg.norm(p[rest:] - held, axis=1).max())
+    print(f", came to rest {np.linalg.norm(held[:2] - p_fault[:2]):.2f} m on, then within {drift:.2f} m of it")
+    assert drift <= 1.0
     flight.heard("Failsafe: motor failure detected, Hold", f"Motor {flight.rotor} failure detected")
 
 
@@ -122,7 +127,9 @@ def test_land_touches_down_where_it_aims(flight):
     flight.check_attitude()
     touch = next(i for i, g in enumerate(flight.truth) if g.in_contact)
     aim = flight.ref_xy[touch]
-    assert float(np.linalg.norm(flight.truth[touch].p_N[:2] - aim)) <= 1.0
+    err = float(np.linalg.norm(flight.truth[touch].p_N[:2] - aim))
+    print(f", touched down {err:.2f} m from its aim, {np.linalg.norm(aim - p_fault[:2]):.2f} m past the loss")
+    assert err <= 1.0
     assert float(np.linalg.norm(aim - p_fault[:2])) < 7.0  # where it braked to, not the mission's goal
     flight.heard("Failsafe: motor failure detected, Land", f"Motor {flight.rotor} failure detected")
 
@@ -135,5 +142,7 @@ def test_return_lands_home(flight):
     assert NavState.AUTO_RTL in flight.nav and flight.nav[-1] == NavState.AUTO_RTL
     flight.check_attitude()
     assert min(g.p_N[2] for g in flight.truth) > p_fault[2] - 0.5  # no climb on one rotor's margin
-    assert float(np.linalg.norm(flight.truth[-1].p_N[:2])) <= 1.0  # home
+    err = float(np.linalg.norm(flight.truth[-1].p_N[:2]))
+    print(f", landed {err:.2f} m from home")
+    assert err <= 1.0  # home
     flight.heard("Failsafe: motor failure detected, Return", f"Motor {flight.rotor} failure detected")

@@ -1,5 +1,6 @@
 """Scenario files are refused before any simulation when they cannot be flown."""
 import math
+from pathlib import Path
 
 import pytest
 
@@ -156,3 +157,17 @@ def test_a_progressive_loss_flies_in_thirds_two_seconds_apart():
     assert schema.to_toml_dict(s)["fault"][0]["progressive"] is True
     sudden = schema.apply_overrides(s, {"fault.progressive": False})
     assert [(t, f.lost_fraction) for t, f in resolve_faults(sudden, np.random.default_rng(0))] == [(2.0, 0.66)]
+
+
+@pytest.mark.parametrize("fault,key,why", [
+    ("5@3", "fault[0].rotor", "rotors 1..4"),  # a rotor the M4 does not have
+    ("2@3:1.5", "fault[0].lost_fraction", "outside [0.0, 1.0]"),
+    ("2@3:-0.1", "fault[0].lost_fraction", "outside [0.0, 1.0]"),
+])
+def test_m4_fly_refuses_a_fault_it_cannot_inject_before_anything_flies(tmp_path, fault, key, why):
+    from sitl.scenarios.runner import fly_mission
+    plan = str(Path(__file__).parents[3] / "missions" / "square_10m.plan")
+    with pytest.raises(ScenarioError) as e:
+        fly_mission(plan, [fault], 0.0, None, 1, {}, str(tmp_path / "runs"), False, True)
+    assert key in str(e.value) and plan in str(e.value) and why in str(e.value)
+    assert not (tmp_path / "runs").exists()  # no run folder: nothing flew
