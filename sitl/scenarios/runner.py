@@ -106,9 +106,11 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
 
         alt = plan.takeoff_alt_m if plan.takeoff_alt_m is not None else scn.takeoff_alt_m
 
+        g = 0.5 * scn.gust_std_m_s  # in turbulence the vehicle never sits that still
+
         def airborne_at_alt():
             gt = rec.last_truth
-            return gt is not None and abs(-gt.p_N[2] - alt) < 0.25 and abs(gt.v_N[2]) < 0.3
+            return gt is not None and abs(-gt.p_N[2] - alt) < 0.25 + g and abs(gt.v_N[2]) < 0.3 + g
         if not sim.run_until(airborne_at_alt, 30.0):
             raise RuntimeError(f"take-off to {alt} m did not complete within 30 s")
         t0_us = sim.now_us
