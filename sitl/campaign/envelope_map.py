@@ -8,7 +8,9 @@ met the phase's criteria and how many survived (no crash), its worst tilt after 
 its worst altitude error against the reference; the colour is the share that met the criteria.
 A cell the statics call flyable (lib/envelope: the best static hover with the lost rotor keeps
 more thrust than the phase needs against its drag at the phase's airspeed plus the wind) has a
-solid frame; one they do not, a dashed frame; a cell no run reached is grey.
+frame: solid when it stays flyable with each rotor's maximum following the plant's battery
+under that load, dashed when only the rated thrust makes it flyable; a cell the statics call
+unflyable has none, and a cell no run reached is grey.
 """
 from __future__ import annotations
 
@@ -40,7 +42,8 @@ class Cell:
     survived: int = 0
     worst_tilt_deg: float = math.nan
     worst_alt_err_m: float = math.nan
-    flyable: bool | None = None  # the statics' verdict for every run in the cell
+    flyable: bool | None = None  # the statics' verdict (rated thrust) for every run in the cell
+    flyable_battery: bool | None = None  # ... with the rotors' maximum following the battery
     rotors: set = field(default_factory=set)
 
 
@@ -60,17 +63,28 @@ def thrust_needed(airspeed: float, climb: float, rotors_left: int = 3) -> float:
 
 
 def statics_flyable(config: str, rotor: int, fraction: float, airspeed: float, climb: float,
-                    _cache: dict = {}) -> bool:  # noqa: B006  (memo of the hover search)
+                    battery: bool = False, _cache: dict = {}) -> bool:  # noqa: B006  (memo of the hover search)
+    """Whether the best static hover (lib/envelope) with `fraction` of `rotor` lost keeps more
+    thrust than the phase needs. battery=True: each rotor's maximum follows the plant's battery
+    as sitl.aero applies it, T_max (V / V_rated)^2, at the pack voltage under that hover's own
+    load on a full pack (the statics alone assume the rated thrust)."""
     from flightstack.lib.envelope.envelope import Envelope
-    from flightstack.model.m4 import AGILE, FAULT_TOLERANT, NOMINAL
+    from flightstack.lib.envelope.statics import best_hover
+    from flightstack.model.m4 import AGILE, FAULT_TOLERANT, N_ROTORS, NOMINAL
+    from sitl.battery import Battery
     key = (config, rotor, round(fraction, 3))
     if key not in _cache:
         model = NOMINAL.with_limits(AGILE if config == "agile" else FAULT_TOLERANT)
-        eta = np.ones(4)
+        eta = np.ones(N_ROTORS)
         eta[rotor - 1] = 1.0 - fraction
         env = Envelope(model)
-        _cache[key] = env.thrust_ratio(env.key(eta, 1 << (rotor - 1)))
-    return _cache[key] > thrust_needed(airspeed, climb, 3 if fraction >= 0.99 else 4)
+        h = best_hover(model, np.array(env.key(eta, 1 << (rotor - 1))), env.config.tilt_search_rad)
+        bat = Battery()
+        v_rated = bat.terminal_v(bat.current_a(np.full(N_ROTORS, model.weight_N / N_ROTORS)), remaining=1.0)
+        v = bat.terminal_v(bat.current_a(h.T_N), remaining=1.0)
+        _cache[key] = (h.thrust_ratio, h.thrust_ratio * min(1.0, (v / v_rated) ** 2))
+    lam = _cache[key][1 if battery else 0]
+    return lam > thrust_needed(airspeed, climb, 3 if fraction >= 0.99 else 4)
 
 
 def cells(rows: list[dict]) -> tuple[list[str], list[tuple[float, bool]], dict]:
@@ -91,8 +105,10 @@ def cells(rows: list[dict]) -> tuple[list[str], list[tuple[float, bool]], dict]:
                 setattr(c, attr, float(np.nanmax([getattr(c, attr), v])))
         _, air, climb, config = PHASES.get(phase, (phase, 0.0, 0.0, "fault_tolerant"))
         wind = math.hypot(float(o.get("wind.north_m_s", 0.0) or 0.0), float(o.get("wind.east_m_s", 0.0) or 0.0))
-        ok = statics_flyable(config, int(o.get("fault.rotor", 4)), frac, air + wind, climb)
+        args = (config, int(o.get("fault.rotor", 4)), frac, air + wind, climb)
+        ok, ok_b = statics_flyable(*args), statics_flyable(*args, battery=True)
         c.flyable = ok if c.flyable is None else (c.flyable and ok)
+        c.flyable_battery = ok_b if c.flyable_battery is None else (c.flyable_battery and ok_b)
         c.rotors.add(int(o.get("fault.rotor", 4)))
     phases = [p for p in PHASES if any(k[0] == p for k in out)] + sorted({k[0] for k in out} - set(PHASES))
     cols = sorted({(k[1], k[2]) for k in out})
@@ -121,8 +137,9 @@ def write_map(results_dir: str | Path, out: str | Path | None = None, title: str
                 ax.text(j + 0.5, y + 0.5, "not flown", ha="center", va="center", fontsize=7, color="0.4")
                 continue
             ax.add_patch(Rectangle((j, y), 1, 1, color=cmap(c.passed / c.runs)))
-            ax.add_patch(Rectangle((j + 0.04, y + 0.04), 0.92, 0.92, fill=False, lw=1.4, color="k",
-                                   ls="-" if c.flyable else "--"))
+            if c.flyable:  # solid: flyable on the battery too; dashed: only at the rated thrust
+                ax.add_patch(Rectangle((j + 0.04, y + 0.04), 0.92, 0.92, fill=False, lw=1.6, color="k",
+                                       ls="-" if c.flyable_battery else (0, (3, 2))))
             ax.text(j + 0.5, y + 0.5, f"met {c.passed}/{c.runs}, alive {c.survived}\n"
                     f"tilt {c.worst_tilt_deg:.0f}°, dz {c.worst_alt_err_m:.2f} m", ha="center", va="center", fontsize=7)
     ax.set_xlim(0, len(cols))
@@ -131,8 +148,8 @@ def write_map(results_dir: str | Path, out: str | Path | None = None, title: str
                   [f"{100 * f:.0f} % {'progressive' if p else 'sudden'}" for f, p in cols], fontsize=8)
     ax.set_yticks(np.arange(len(phases)) + 0.5, [PHASES.get(p, (p,))[0] for p in reversed(phases)], fontsize=8)
     n, ok = len(rows), sum(bool(r["passed"]) for r in rows)
-    ax.set_title(title or f"{results_dir.name}: {ok}/{n} runs met their criteria "
-                 "(solid frame: statics say flyable; dashed: not)", fontsize=9)
+    ax.set_title(title or f"{results_dir.name}: {ok}/{n} runs met their criteria. Frame: the statics call it "
+                 "flyable (solid: on the battery too; dashed: at the rated thrust only; none: not at all)", fontsize=8)
     fig.tight_layout()
     path = Path(out) if out else results_dir / "envelope_map.png"
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -15,6 +15,11 @@ def test_the_statics_call_one_lost_rotor_flyable_until_the_drag_takes_the_margin
     assert statics_flyable("fault_tolerant", 1, 0.33, 10.0, 2.0)
     assert not statics_flyable("fault_tolerant", 2, 1.0, 40.0, 0.0)  # 65 N of drag on 59 N of weight
     assert statics_flyable("agile", 3, 1.0, 14.5, 0.0)
+    # The plant's battery under the two saturated survivors' load halves the 30 N margin (5 % to
+    # 2.5 %): a drag that the rated thrust still carries, the sagging pack does not.
+    assert statics_flyable("fault_tolerant", 4, 1.0, 10.0, 0.0, battery=True)
+    assert statics_flyable("fault_tolerant", 4, 1.0, 18.0, 0.0) and not statics_flyable(
+        "fault_tolerant", 4, 1.0, 18.0, 0.0, battery=True)
 
 
 def test_map_counts_every_run_in_its_cell_and_writes_one_png(tmp_path):
