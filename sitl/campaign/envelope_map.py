@@ -110,8 +110,9 @@ def cells(rows: list[dict]) -> tuple[list[str], list[tuple[float, bool]], dict]:
         c.flyable = ok if c.flyable is None else (c.flyable and ok)
         c.flyable_battery = ok_b if c.flyable_battery is None else (c.flyable_battery and ok_b)
         c.rotors.add(int(o.get("fault.rotor", 4)))
-    phases = [p for p in PHASES if any(k[0] == p for k in out)] + sorted({k[0] for k in out} - set(PHASES))
-    cols = sorted({(k[1], k[2]) for k in out})
+    known = any(k[0] in PHASES for k in out)  # an envelope campaign: every phase gets its row
+    phases = [p for p in PHASES if known or any(k[0] == p for k in out)] + sorted({k[0] for k in out} - set(PHASES))
+    cols = sorted({(k[1], prog) for k in out for prog in (False, True)})
     return phases, cols, out
 
 
@@ -148,9 +149,12 @@ def write_map(results_dir: str | Path, out: str | Path | None = None, title: str
                   [f"{100 * f:.0f} % {'progressive' if p else 'sudden'}" for f, p in cols], fontsize=8)
     ax.set_yticks(np.arange(len(phases)) + 0.5, [PHASES.get(p, (p,))[0] for p in reversed(phases)], fontsize=8)
     n, ok = len(rows), sum(bool(r["passed"]) for r in rows)
-    ax.set_title(title or f"{results_dir.name}: {ok}/{n} runs met their criteria. Frame: the statics call it "
-                 "flyable (solid: on the battery too; dashed: at the rated thrust only; none: not at all)", fontsize=8)
-    fig.tight_layout()
+    ax.set_title(title or f"{results_dir.name}: {ok} of {n} runs met their phase's criteria "
+                 f"({sum(c.survived for c in grid.values())} survived)", fontsize=10)
+    fig.text(0.01, 0.01, "colour: share of the cell's runs that met the criteria; tilt: worst after the fault; "
+             "dz: worst altitude error against the reference. Frame: the statics call the cell flyable "
+             "(solid: also on the battery; dashed: at the rated thrust only; none: not at all)", fontsize=7)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
     path = Path(out) if out else results_dir / "envelope_map.png"
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

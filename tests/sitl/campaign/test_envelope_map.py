@@ -35,8 +35,8 @@ def test_map_counts_every_run_in_its_cell_and_writes_one_png(tmp_path):
     row(2, "hover", 1.0, True, 2, True, False, 3.0, 0.05)
     row(3, "cruise-10", 0.33, False, 4, False, True, 80.0, 5.0)
     phases, cols, grid = cells(list(ResultsCsv(tmp_path / "results.csv", []).rows.values()))
-    assert phases == ["envelope-hover", "envelope-cruise-10"]
-    assert cols == [(0.33, False), (1.0, False), (1.0, True)]
+    assert len(phases) == 8 and phases[0] == "envelope-hover" and "envelope-cruise-10" in phases  # every phase
+    assert cols == [(0.33, False), (0.33, True), (1.0, False), (1.0, True)]
     c = grid[("envelope-hover", 1.0, False)]
     assert (c.runs, c.passed, c.survived, c.worst_tilt_deg, c.worst_alt_err_m, c.flyable) == (2, 1, 2, 12.0, 0.3, True)
     c = grid[("envelope-cruise-10", 0.33, False)]
