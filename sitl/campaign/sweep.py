@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 DEFAULT_RUNNER = "sitl.scenarios.runner:run_case"
+REPO = Path(__file__).resolve().parents[2]
 SPECIAL_KEYS = ("scenario", "seed")  # not scenario overrides: which scenario, which seed
 
 
@@ -173,12 +174,15 @@ def _dimension(src: str, key: str, v: Any) -> Dimension:
 
 
 def _beside(src: str, v: Any) -> Any:
-    """Scenario files named relative to the campaign file (built-in names pass unchanged)."""
+    """Scenario files named relative to the campaign file (built-in names pass unchanged), kept
+    relative to the repository when inside it: every node of a cluster finds them in its own
+    checkout, whatever its working directory."""
     if isinstance(v, list):
         return [_beside(src, x) for x in v]
     if isinstance(v, str) and v.endswith(".toml") and not Path(v).is_absolute() and src != "<inline>" \
             and (Path(src).parent / v).exists():
-        return str(Path(src).parent / v)
+        p = (Path(src).parent / v).resolve()
+        return str(p.relative_to(REPO)) if p.is_relative_to(REPO) else str(p)
     return v
 
 

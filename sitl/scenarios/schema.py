@@ -279,13 +279,12 @@ def parse(data: dict[str, Any], src: str = "<inline>") -> Scenario:
 
 
 def load(name_or_path: str) -> Scenario:
-    """A built-in name (missions/scenarios/<name>.toml) or a path to a TOML file."""
-    path = Path(name_or_path)
-    if not path.exists():
-        cand = BUILTIN_DIR / f"{name_or_path}.toml"
-        if not cand.exists():
-            raise ScenarioError(f"no scenario named {name_or_path!r} (built-ins: {', '.join(builtin_names())})")
-        path = cand
+    """A built-in name (missions/scenarios/<name>.toml) or a path to a TOML file, from here or
+    from the repository's root (as a campaign names its scenario files)."""
+    cands = [Path(name_or_path), BUILTIN_DIR.parents[1] / name_or_path, BUILTIN_DIR / f"{name_or_path}.toml"]
+    path = next((c for c in cands if c.is_file()), None)
+    if path is None:
+        raise ScenarioError(f"no scenario named {name_or_path!r} (built-ins: {', '.join(builtin_names())})")
     try:
         data = tomllib.loads(path.read_text())
     except (OSError, UnicodeDecodeError) as e:

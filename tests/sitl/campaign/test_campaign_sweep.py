@@ -126,3 +126,16 @@ def test_an_axis_the_runner_cannot_apply_is_refused_before_any_run(tmp_path, mon
         run_campaign(str(f), out_dir=tmp_path / "out", workers=1, progress=False)
     assert str(f) in str(e.value) and axis in str(e.value)
     assert not marker.exists() and not (tmp_path / "out" / "results.csv").exists()
+
+
+def test_scenario_files_beside_a_campaign_are_found_from_any_working_directory(tmp_path, monkeypatch):
+    from sitl.scenarios.schema import load as load_scenario
+    camp = load(str(Path(__file__).parents[3] / "sitl" / "campaign" / "examples" / "envelope.toml"))
+    files = next(d for d in camp.dims if d.key == "scenario").values
+    assert "sitl/campaign/examples/envelope/hover.toml" in files  # from the repository's root
+    monkeypatch.chdir(tmp_path)  # a cluster node's own working directory
+    assert [load_scenario(f).name for f in files][:2] == ["envelope-hover", "envelope-climb"]
+    (tmp_path / "mine.toml").write_text('[scenario]\nname = "mine"\n')
+    (tmp_path / "c.toml").write_text('[campaign]\nname = "c"\nruns = 2\n[sweep]\n"scenario" = ["mine.toml"]\n')
+    outside = load(str(tmp_path / "c.toml")).dims[0].values
+    assert outside == (str(tmp_path / "mine.toml"),)  # outside the repository: absolute
