@@ -104,6 +104,9 @@ def run_campaign(path: str | Campaign, out_dir: str | Path | None = None, worker
                 from sitl.campaign.plots import plot_campaign
                 rows = [results.rows[s.run_id] for s in plan if s.run_id in results.rows]
                 summary["plots"] = plot_campaign(summary, rows, ["scenario"] + camp.override_keys, out)
+                from sitl.campaign.envelope_map import is_envelope, write_map
+                if is_envelope(rows):
+                    summary["plots"].append(str(write_map(out)))
             except Exception as e:  # a plot problem must not lose the summary
                 summary["plots_error"] = f"{type(e).__name__}: {e}"
         (out / "summary.json").write_text(json.dumps(summary, indent=1))

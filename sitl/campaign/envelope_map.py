@@ -47,9 +47,11 @@ class Cell:
     rotors: set = field(default_factory=set)
 
 
-def _phase_of(scenario: str) -> str:
+def _phase_of(scenario: str, _names: dict = {}) -> str:  # noqa: B006  (one load per file)
     from sitl.scenarios.schema import load
-    return load(scenario).name
+    if scenario not in _names:
+        _names[scenario] = load(scenario).name
+    return _names[scenario]
 
 
 def thrust_needed(airspeed: float, climb: float, rotors_left: int = 3) -> float:
@@ -114,6 +116,14 @@ def cells(rows: list[dict]) -> tuple[list[str], list[tuple[float, bool]], dict]:
     phases = [p for p in PHASES if known or any(k[0] == p for k in out)] + sorted({k[0] for k in out} - set(PHASES))
     cols = sorted({(k[1], prog) for k in out for prog in (False, True)})
     return phases, cols, out
+
+
+def is_envelope(rows: list[dict]) -> bool:
+    """Every run flew one of the envelope phases (the campaign then writes the map too)."""
+    try:
+        return bool(rows) and all(_phase_of(str(r["overrides"].get("scenario"))) in PHASES for r in rows)
+    except ValueError:
+        return False
 
 
 def write_map(results_dir: str | Path, out: str | Path | None = None, title: str | None = None) -> Path:

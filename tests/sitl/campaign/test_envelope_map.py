@@ -3,7 +3,7 @@ from pathlib import Path
 
 import pytest
 
-from sitl.campaign.envelope_map import cells, statics_flyable, thrust_needed, write_map
+from sitl.campaign.envelope_map import cells, is_envelope, statics_flyable, thrust_needed, write_map
 from sitl.campaign.results import ResultsCsv
 
 PHASES = Path(__file__).parents[3] / "sitl" / "campaign" / "examples" / "envelope"
@@ -41,6 +41,8 @@ def test_map_counts_every_run_in_its_cell_and_writes_one_png(tmp_path):
     assert (c.runs, c.passed, c.survived, c.worst_tilt_deg, c.worst_alt_err_m, c.flyable) == (2, 1, 2, 12.0, 0.3, True)
     c = grid[("envelope-cruise-10", 0.33, False)]
     assert (c.runs, c.passed, c.survived, c.worst_tilt_deg) == (1, 0, 0, 80.0)
+    rows = list(ResultsCsv(tmp_path / "results.csv", []).rows.values())
+    assert is_envelope(rows) and not is_envelope([{**rows[0], "overrides": {"scenario": "stage2-hover"}}])
     png = write_map(tmp_path, tmp_path / "map.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 
