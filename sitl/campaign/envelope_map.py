@@ -159,8 +159,13 @@ def write_map(results_dir: str | Path, out: str | Path | None = None, title: str
                   [f"{100 * f:.0f} % {'progressive' if p else 'sudden'}" for f, p in cols], fontsize=8)
     ax.set_yticks(np.arange(len(phases)) + 0.5, [PHASES.get(p, (p,))[0] for p in reversed(phases)], fontsize=8)
     n, ok = len(rows), sum(bool(r["passed"]) for r in rows)
-    ax.set_title(title or f"{results_dir.name}: {ok} of {n} runs met their phase's criteria "
-                 f"({sum(c.survived for c in grid.values())} survived)", fontsize=10)
+    planned = None
+    if (results_dir / "summary.json").exists():
+        import json
+        planned = json.loads((results_dir / "summary.json").read_text()).get("sample_of")
+    sample = f", the first {n} (a seeded sample) of {planned} planned" if planned else ""
+    ax.set_title(title or f"{results_dir.name}: {ok} of {n} runs met their phase's criteria, "
+                 f"{sum(c.survived for c in grid.values())} survived{sample}", fontsize=10)
     fig.text(0.01, 0.01, "colour: share of the cell's runs that met the criteria; tilt: worst after the fault; "
              "dz: worst altitude error against the reference. Frame: the statics call the cell flyable "
              "(solid: also on the battery; dashed: at the rated thrust only; none: not at all)", fontsize=7)
