@@ -12,7 +12,7 @@ import pytest
 from flightstack import mav_enums as mav
 from flightstack.lib.rotation import tilt_rad
 from flightstack.topics import GroundTruth, NavState, ReferenceTrajectory, StatusText, VehicleStatus
-from sitl.scenarios.runner import _item
+from sitl.scenarios.plan import _item
 from sitl.sim import SimOptions, Simulation
 
 ALT_M, GOAL_N_M = 3.0, 14.0

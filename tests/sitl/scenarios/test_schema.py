@@ -165,7 +165,7 @@ def test_a_progressive_loss_flies_in_thirds_two_seconds_apart():
     ("2@3:-0.1", "fault[0].lost_fraction", "outside [0.0, 1.0]"),
 ])
 def test_m4_fly_refuses_a_fault_it_cannot_inject_before_anything_flies(tmp_path, fault, key, why):
-    from sitl.scenarios.runner import fly_mission
+    from sitl.scenarios.cli import fly_mission
     plan = str(Path(__file__).parents[3] / "missions" / "square_10m.plan")
     with pytest.raises(ScenarioError) as e:
         fly_mission(plan, [fault], 0.0, None, 1, {}, str(tmp_path / "runs"), False, True)
