@@ -43,12 +43,14 @@ def _check_resume(camp: Campaign, plan: list[RunSpec], results: ResultsCsv) -> N
 
 def run_campaign(path: str | Campaign, out_dir: str | Path | None = None, workers: int | None = None,
                  ray_address: str | None = None, retry_errors: bool = False, progress: bool = True,
-                 runner: str | None = None, plots: bool = True) -> dict:
+                 runner: str | None = None, plots: bool = True, limit: int | None = None) -> dict:
     camp = load(path) if isinstance(path, (str, os.PathLike)) else path
     if runner:
         camp = dataclasses.replace(camp, runner=runner)
     plan = camp.expand()
-    validate_plan(camp, plan)
+    validate_plan(camp, plan)  # the whole plan, also when only a sample flies
+    full = len(plan)
+    plan = plan[:limit] if limit else plan
     try:
         resolve(camp.runner)  # a runner that cannot import fails here, not 200 times
     except RunnerError as e:
@@ -94,12 +96,17 @@ def run_campaign(path: str | Campaign, out_dir: str | Path | None = None, worker
         bar.draw(final=True)
         summary = summarise(camp, plan, results, time.monotonic() - t0, executed)
         summary["out_dir"] = str(out)
+        if len(plan) < full:
+            summary["sample_of"] = full
         summary["backend"] = f"ray:{ray_address}" if ray_address else f"local:{workers or os.cpu_count()}"
         if plots:
             try:
                 from sitl.campaign.plots import plot_campaign
                 rows = [results.rows[s.run_id] for s in plan if s.run_id in results.rows]
                 summary["plots"] = plot_campaign(summary, rows, ["scenario"] + camp.override_keys, out)
+                from sitl.campaign.envelope_map import is_envelope, write_map
+                if is_envelope(rows):
+                    summary["plots"].append(str(write_map(out)))
             except Exception as e:  # a plot problem must not lose the summary
                 summary["plots_error"] = f"{type(e).__name__}: {e}"
         (out / "summary.json").write_text(json.dumps(summary, indent=1))
