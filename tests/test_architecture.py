@@ -28,10 +28,10 @@ def test_ruff_finds_nothing():
 
 
 
-def test_no_source_file_over_400_lines():
-    """One job a file: a file that outgrows 400 lines is doing several (split it by job)."""
+def test_every_source_file_under_400_lines():
+    """One job a file: a file that reaches 400 lines is doing several (split it by job)."""
     long = {str(p.relative_to(ROOT)): n for pkg in ("flightstack", "sitl", "mavlink", "bench")
-            for p in (ROOT / pkg).rglob("*.py") if (n := len(p.read_text().splitlines())) > 400}
+            for p in (ROOT / pkg).rglob("*.py") if (n := len(p.read_text().splitlines())) >= 400}
     assert long == {}
 
 

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from flightstack.model.m4 import N_ROTORS
+from sitl.scenarios.checks import ScenarioError, fail, number, vec3
 from sitl.scenarios.scenario import Criteria, Fault, Scenario, Turn, Waypoints
 
 __all__ = ["Criteria", "Fault", "Key", "KEYS", "Scenario", "ScenarioError", "Turn", "Waypoints", "apply_overrides",
@@ -33,34 +34,9 @@ BUILTIN_DIR = Path(__file__).resolve().parents[2] / "missions" / "scenarios"
 # refuses what it cannot represent (mean wind, Dryden intensity) in _check_whole.
 WIND_MAX_M_S = 30.0
 
-
-class ScenarioError(ValueError):
-    """A scenario file or override that cannot be flown; the message names key and file."""
-
-
 _KINDS = ("hover", "waypoints", "mission", "turn")
 _ARTICULATIONS = ("full", "sagittal")
 _CONFIGS = ("fault_tolerant", "agile")
-
-
-def _fail(src: str, key: str, why: str) -> ScenarioError:
-    return ScenarioError(f"{src}: {key}: {why}")
-
-
-def _num(src, key, v, lo=-math.inf, hi=math.inf, integer=False):
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise _fail(src, key, f"expected a number, got {type(v).__name__} {v!r}")
-    if integer and int(v) != v:
-        raise _fail(src, key, f"expected an integer, got {v!r}")
-    if not math.isfinite(v) or not lo <= v <= hi:
-        raise _fail(src, key, f"{v!r} is outside [{lo}, {hi}]")
-    return int(v) if integer else float(v)
-
-
-def _vec3(src, key, v, lo=-math.inf, hi=math.inf):
-    if not isinstance(v, list) or len(v) != 3:
-        raise _fail(src, key, f"expected a list of 3 numbers, got {v!r}")
-    return tuple(_num(src, f"{key}[{i}]", x, lo, hi) for i, x in enumerate(v))
 
 
 @dataclass(frozen=True)
@@ -84,15 +60,15 @@ class Key:
                 if from_cli and v in (1, "1", "true", "True", 0, "0", "false", "False"):
                     return v in (1, "1", "true", "True")
                 if not isinstance(v, bool):
-                    raise _fail(src, key, "expected true or false")
+                    raise fail(src, key, "expected true or false")
                 return v
             if self.kind == "choice":
                 if v not in self.options:
-                    raise _fail(src, key, f"{v!r} is not one of {', '.join(self.options)}")
+                    raise fail(src, key, f"{v!r} is not one of {', '.join(self.options)}")
                 return v
             if self.kind == "vec3":
-                return _vec3(src, key, v, self.lo, self.hi)
-            return _num(src, key, v, self.lo, self.hi, integer=self.kind == "int")
+                return vec3(src, key, v, self.lo, self.hi)
+            return number(src, key, v, self.lo, self.hi, integer=self.kind == "int")
         except ScenarioError as e:
             raise ScenarioError(f"{e} ({self.why})") if self.why else e from None
 
@@ -153,10 +129,10 @@ def _keys_of(section: str) -> dict[str, Key]:
 
 def _check_keys(src, section, table, allowed):
     if not isinstance(table, dict):
-        raise _fail(src, section, f"expected a table, got {type(table).__name__}")
+        raise fail(src, section, f"expected a table, got {type(table).__name__}")
     for k in table:
         if k not in allowed:
-            raise _fail(src, f"{section}.{k}" if section else k,
+            raise fail(src, f"{section}.{k}" if section else k,
                         f"unknown key (allowed: {', '.join(sorted(allowed))})")
 
 
@@ -173,7 +149,7 @@ def _mission_file(src: str, name: str) -> str:
         cand = [base / path, BUILTIN_DIR.parent / path, Path.cwd() / path]
         path = next((c for c in cand if c.exists()), cand[0])
     if not path.exists():
-        raise _fail(src, "mission.file", f"no such mission file {name!r}")
+        raise fail(src, "mission.file", f"no such mission file {name!r}")
     return str(path)
 
 
@@ -184,13 +160,13 @@ def _parse_fault(src: str, key: str, f: Any) -> Fault:
     for name, v in f.items():
         if name == "time_s" and isinstance(v, list):
             if len(v) != 2:
-                raise _fail(src, f"{key}.time_s", "a random window is [min, max]")
-            lo = _num(src, f"{key}.time_s[0]", v[0], 0, 3600)
-            fkw["time_window_s"] = (lo, _num(src, f"{key}.time_s[1]", v[1], lo, 3600))
+                raise fail(src, f"{key}.time_s", "a random window is [min, max]")
+            lo = number(src, f"{key}.time_s[0]", v[0], 0, 3600)
+            fkw["time_window_s"] = (lo, number(src, f"{key}.time_s[1]", v[1], lo, 3600))
         else:
             fkw[name] = keys[name].check(src, f"{key}.{name}", v)
     if ("time_s" in f) == ("at_waypoint" in f):
-        raise _fail(src, key, "give exactly one of time_s or at_waypoint")
+        raise fail(src, key, "give exactly one of time_s or at_waypoint")
     return Fault(**fkw)
 
 
@@ -203,34 +179,34 @@ def _check_schedule(src: str, faults: tuple[Fault, ...]) -> None:
                 continue
             if a.at_waypoint is not None or b.at_waypoint is not None:
                 if a.at_waypoint == b.at_waypoint:
-                    raise _fail(src, f"fault[{i}].at_waypoint", f"rotor {a.rotor} already fails at waypoint "
+                    raise fail(src, f"fault[{i}].at_waypoint", f"rotor {a.rotor} already fails at waypoint "
                                 f"{b.at_waypoint} (fault[{j}]): one fault per rotor at a time")
                 continue
             lo_a, hi_a = a.time_window_s or (a.time_s, a.time_s)
             lo_b, hi_b = b.time_window_s or (b.time_s, b.time_s)
             if lo_a <= hi_b and lo_b <= hi_a:
-                raise _fail(src, f"fault[{i}].time_s", f"rotor {a.rotor} already fails at {lo_b:g}"
+                raise fail(src, f"fault[{i}].time_s", f"rotor {a.rotor} already fails at {lo_b:g}"
                             f"{'' if lo_b == hi_b else f'..{hi_b:g}'} s (fault[{j}]): one fault per rotor at a time")
 
 
 def _check_whole(src: str, scn: Scenario) -> Scenario:
     if scn.kind == "mission" and not scn.mission_file:
-        raise _fail(src, "mission.file", "scenario.kind = 'mission' needs a mission file")
+        raise fail(src, "mission.file", "scenario.kind = 'mission' needs a mission file")
     if scn.kind == "waypoints" and not scn.waypoints.points_N:
-        raise _fail(src, "waypoints.points_N", "scenario.kind = 'waypoints' needs waypoints")
+        raise fail(src, "waypoints.points_N", "scenario.kind = 'waypoints' needs waypoints")
     for i, f in enumerate(scn.faults):
         if f.at_waypoint is not None and scn.kind not in ("waypoints", "mission"):
-            raise _fail(src, f"fault[{i}].at_waypoint", "only waypoint scenarios have waypoints")
+            raise fail(src, f"fault[{i}].at_waypoint", "only waypoint scenarios have waypoints")
         if f.progressive and f.time_s is None:
-            raise _fail(src, f"fault[{i}].progressive", "a progressive loss needs a fixed time_s to start from")
+            raise fail(src, f"fault[{i}].progressive", "a progressive loss needs a fixed time_s to start from")
     _check_schedule(src, scn.faults)
     from sitl.aero import WindError, check_wind
     try:
         check_wind(scn.wind_N, scn.gust_std_m_s)
     except WindError as e:
-        raise _fail(src, e.key, e.why) from None
+        raise fail(src, e.key, e.why) from None
     if scn.gust_std_m_s > 0 and not scn.aero:
-        raise _fail(src, "wind.gust_std_m_s", "turbulence needs the plant aerodynamics (scenario.aero = true)")
+        raise fail(src, "wind.gust_std_m_s", "turbulence needs the plant aerodynamics (scenario.aero = true)")
     return scn
 
 
@@ -239,7 +215,7 @@ def parse(data: dict[str, Any], src: str = "<inline>") -> Scenario:
     for section, (extra, _) in _SECTIONS.items():
         _check_keys(src, section, data.get(section, {}), set(_keys_of(section)) | set(extra))
     if "name" not in data.get("scenario", {}):
-        raise _fail(src, "scenario.name", "missing")
+        raise fail(src, "scenario.name", "missing")
     scn = Scenario(name="", source=src)
     for k in KEYS:
         section, name = k.toml.split(".", 1)
@@ -252,28 +228,28 @@ def parse(data: dict[str, Any], src: str = "<inline>") -> Scenario:
     if w:
         pts = w.get("points_N", [])
         if not isinstance(pts, list) or not pts:
-            raise _fail(src, "waypoints.points_N", "expected a non-empty list of [x, y, z]")
-        scn = _set(scn, "waypoints.points_N", tuple(_vec3(src, f"waypoints.points_N[{i}]", p)
+            raise fail(src, "waypoints.points_N", "expected a non-empty list of [x, y, z]")
+        scn = _set(scn, "waypoints.points_N", tuple(vec3(src, f"waypoints.points_N[{i}]", p)
                                                       for i, p in enumerate(pts)))
 
     faults = data.get("fault", [])
     if isinstance(faults, dict):
         faults = [faults]
     if not isinstance(faults, list):
-        raise _fail(src, "fault", "expected [[fault]] tables")
+        raise fail(src, "fault", "expected [[fault]] tables")
     scn = replace(scn, faults=tuple(_parse_fault(src, f"fault[{i}]", f) for i, f in enumerate(faults)))
 
     prm = data.get("params", {})
     if not isinstance(prm, dict):
-        raise _fail(src, "params", "expected a table NAME = value")
+        raise fail(src, "params", "expected a table NAME = value")
     for k, v in prm.items():
-        _num(src, f"params.{k}", v)
+        number(src, f"params.{k}", v)
     scn = replace(scn, params=dict(prm))
 
     crit = data.get("pass", {})
     _check_keys(src, "pass", crit, {f.name for f in fields(Criteria)})
     flags = {k for k, v in Criteria().__dict__.items() if isinstance(v, bool)}  # no_crash, no_false_alarm
-    scn = replace(scn, criteria=Criteria(**{k: bool(v) if k in flags else _num(src, f"pass.{k}", v, 0, 1e6)
+    scn = replace(scn, criteria=Criteria(**{k: bool(v) if k in flags else number(src, f"pass.{k}", v, 0, 1e6)
                                             for k, v in crit.items()}))
     return _check_whole(src, scn)
 
@@ -328,10 +304,10 @@ def apply_overrides(scn: Scenario, overrides: dict[str, Any]) -> Scenario:
     for key, v in overrides.items():
         validate_key(key)
         if key.startswith("params."):
-            out = replace(out, params={**out.params, key[7:]: _num(src, key, v)})
+            out = replace(out, params={**out.params, key[7:]: number(src, key, v)})
         elif key in _WIND_AXES:
             w = list(out.wind_N)
-            w[_WIND_AXES[key]] = _num(src, key, v, -WIND_MAX_M_S, WIND_MAX_M_S)
+            w[_WIND_AXES[key]] = number(src, key, v, -WIND_MAX_M_S, WIND_MAX_M_S)
             out = replace(out, wind_N=tuple(w))
         elif key.startswith("fault."):
             faults = list(out.faults) or [Fault(time_s=0.0)]
@@ -339,7 +315,7 @@ def apply_overrides(scn: Scenario, overrides: dict[str, Any]) -> Scenario:
         else:
             k = _BY_OVERRIDE[key]
             if k.attr.startswith("turn.") and out.kind != "turn":
-                raise _fail(src, key, f"scenario kind {out.kind!r} flies no turn manoeuvre")
+                raise fail(src, key, f"scenario kind {out.kind!r} flies no turn manoeuvre")
             out = _set(out, k.attr, k.check(src, key, v, from_cli=True))
     return _check_whole(src, out)
 
