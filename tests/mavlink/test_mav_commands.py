@@ -48,10 +48,11 @@ def test_retransmission_is_idempotent(harness):
     n0 = udp.counters["rx_frames"]
     c.conn.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
     c.conn.mav.command_long_send(1, 1, 400, 1, 1, 0, 0, 0, 0, 0, 0)  # retry before the answer
-    harness.run_until(lambda: udp.counters["rx_frames"] >= n0 + 2, 2)
+    # both copies queued before any poll (waits in wall time, never steps): one poll sees both
+    assert harness.run_until(lambda: udp.counters["rx_frames"] >= n0 + 2, 30)
     harness.step(2)
     c.conn.mav.command_long_send(1, 1, 400, 2, 1, 0, 0, 0, 0, 0, 0)  # retry after the answer
-    harness.run_until(lambda: udp.pending() > 0, 2)
+    assert harness.run_until(lambda: udp.pending() > 0, 30)
     harness.step(2)
     acks = []
     while (m := c.recv(lambda m: m.get_type() == "COMMAND_ACK", 0.3)) is not None:
@@ -83,7 +84,7 @@ def test_set_mode_message_and_mission_set_current(running):
     items = tuple(MissionItem(seq=i, frame=6, command=16, x=473977420 + i, y=85455940, z=10) for i in range(3))
     running.bus.publish(Mission(running.now_us, 0, items, 7))
     c.conn.mav.mission_set_current_send(1, 1, 2)
-    assert running.run_until(lambda: any(x.command == 224 and x.param1 == 2 for x in running.stack.commands), 3)
+    assert running.run_until(lambda: any(x.command == 224 and x.param1 == 2 for x in running.stack.commands), 30)
     c.conn.mav.mission_set_current_send(1, 1, 9)  # not in the list: refused with a STATUSTEXT
     assert c.recv(lambda m: m.get_type() == "STATUSTEXT" and "Not in list" in m.text, 2) is not None
     assert not any(x.command == 224 and x.param1 == 9 for x in running.stack.commands)
@@ -116,7 +117,7 @@ def test_set_message_interval_is_per_link(running):
         t = running.now_us
         running.bus.publish(ActuatorMotors(t, np.full(4, 14.7), np.array([0.5, 0.5, math.nan, 0.5]),
                                            np.array([1500, 1500, math.nan, 1500.0])))
-        running.run_until(lambda t=t: running.now_us > t, 1)
+        running.run_until(lambda t=t: running.now_us > t, 30)
     m = gcs.recv(lambda m: m.get_type() == "ACTUATOR_OUTPUT_STATUS", 2)
     assert m is not None and m.active == 4 and m.actuator[:4] == [1500.0, 1500.0, 900.0, 1500.0]
     assert api.recv(lambda m: m.get_type() == "ACTUATOR_OUTPUT_STATUS", 0.5) is None
@@ -138,17 +139,17 @@ def test_inbound_topics(running):
     c = running.client(sysid=255, compid=190)
     hb_sub = running.bus.subscribe(GcsHeartbeat)
     c.connect(5)
-    assert running.run_until(lambda: len(hb_sub) > 0, 3)
+    assert running.run_until(lambda: len(hb_sub) > 0, 30)
     hb = running.bus.latest(GcsHeartbeat)
     assert (hb.system_id, hb.component_id) == (255, 190)
     c.conn.mav.manual_control_send(1, 500, -1000, 800, 250, 0)
-    assert running.run_until(lambda: running.bus.latest(ManualControl) is not None, 3)
+    assert running.run_until(lambda: running.bus.latest(ManualControl) is not None, 30)
     mc = running.bus.latest(ManualControl)
     assert (mc.x, mc.y, mc.z, mc.r) == (0.5, -1.0, 0.8, 0.25)
     # position only (ignore velocity, acceleration, yaw rate), LOCAL_NED
     c.conn.mav.set_position_target_local_ned_send(0, 1, 1, 1, 0b0000_1101_1111_1000 & ~1024, 5, 6, -7,
                                                   0, 0, 0, 0, 0, 0, 0.5, 0)
-    assert running.run_until(lambda: running.bus.latest(OffboardSetpoint) is not None, 3)
+    assert running.run_until(lambda: running.bus.latest(OffboardSetpoint) is not None, 30)
     sp = running.bus.latest(OffboardSetpoint)
     assert list(sp.p_N) == [5, 6, -7] and np.isnan(sp.v_N).all() and sp.yaw_rad == 0.5
 

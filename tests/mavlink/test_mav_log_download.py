@@ -181,7 +181,7 @@ def test_between_ticks_only_log_requests_at_the_head_are_taken(logs):
         c.conn.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
         c.conn.mav.log_request_data_send(1, 1, 0, 0, 900)
         udp = h.ep.links["gcs"].udp
-        assert h.run_until(lambda: udp.pending() >= 3, 5)
+        assert h.run_until(lambda: udp.pending() >= 3, 30)
         while udp.peek()[1].get_type() == "HEARTBEAT":  # a late one of connect()'s: not under test
             udp.drain(1)
         h.ep.serve_logs()

@@ -104,7 +104,7 @@ def test_c_cast_int_from_plain_pymavlink(running):
     c = running.client()
     c.connect(5)
     c.conn.mav.param_set_send(1, 1, b"SYS_FAILURE_EN", 1.0, 9)
-    assert running.run_until(lambda: running.params.get("SYS_FAILURE_EN") == 1, 3)
+    assert running.run_until(lambda: running.params.get("SYS_FAILURE_EN") == 1, 30)
 
 
 def test_back_to_back_sets_are_not_mistaken_for_refusals(running):

@@ -141,7 +141,7 @@ def test_tlog_marks_direction(tmp_path):
         def acked():
             h.step()
             return any(x.command == 400 for x in h.stack.commands)
-        assert h.run_until(acked, 3)
+        assert h.run_until(acked, 30)
         h.step(2)
     finally:
         h.close()

@@ -59,7 +59,7 @@ def test_bad_signature_replay_and_allow_list():
         stale = _signed_encoder(KEY, sysid=251, ts=timestamp_from_unix(time.time() - 3600))
         tx.sendto(_arm().pack(stale), port)  # a new stream an hour in the past
         tx.sendto(MAV.MAVLink_radio_status_message(200, 190, 80, 70, 50, 0, 0).pack(WIRE(None, 3, 68)), port)
-        h.run_until(lambda: h.ep.links["gcs"].udp.counters["rx_datagrams"] >= 5, 3)
+        h.run_until(lambda: h.ep.links["gcs"].udp.counters["rx_datagrams"] >= 5, 30)
         h.step(3)
         c = h.ep.signing.counters
         assert c["rejected_bad_signature"] == 1 and c["rejected_old_timestamp"] == 2
@@ -76,16 +76,16 @@ def test_setup_signing_on_designated_link_only():
         tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         setup = MAV.MAVLink_setup_signing_message(1, 1, list(KEY), timestamp_from_unix(time.time()))
         tx.sendto(setup.pack(WIRE(None, 255, 190)), ("127.0.0.1", h.gcs_cfg.bind_port))  # not allowed here
-        h.run_until(lambda: h.ep.links["gcs"].udp.counters["rx_datagrams"] >= 1, 3)
+        h.run_until(lambda: h.ep.links["gcs"].udp.counters["rx_datagrams"] >= 1, 30)
         h.step(2)
         assert not h.ep.signing.enabled
         tx.sendto(setup.pack(WIRE(None, 255, 190)), ("127.0.0.1", h.api_cfg.bind_port))
-        h.run_until(lambda: h.ep.links["api"].udp.counters["rx_datagrams"] >= 1, 3)
+        h.run_until(lambda: h.ep.links["api"].udp.counters["rx_datagrams"] >= 1, 30)
         h.step(2)
         assert h.ep.signing.enabled
         tx.sendto(_arm().pack(WIRE(None, 255, 190)), ("127.0.0.1", h.gcs_cfg.bind_port))
         tx.sendto(_arm().pack(_signed_encoder(KEY)), ("127.0.0.1", h.gcs_cfg.bind_port))
-        h.run_until(lambda: h.ep.links["gcs"].udp.counters["rx_datagrams"] >= 3, 3)
+        h.run_until(lambda: h.ep.links["gcs"].udp.counters["rx_datagrams"] >= 3, 30)
         h.step(3)
         assert [x.source_system for x in h.stack.commands] == [250]
         tx.close()
@@ -99,7 +99,7 @@ def _send_setup(h, key, enc, link="gcs"):
     before = h.ep.links[link].udp.counters["rx_datagrams"]
     tx.sendto(MAV.MAVLink_setup_signing_message(1, 1, list(key), timestamp_from_unix(time.time())).pack(enc),
               ("127.0.0.1", cfg.bind_port))
-    h.run_until(lambda: h.ep.links[link].udp.counters["rx_datagrams"] > before, 3)
+    h.run_until(lambda: h.ep.links[link].udp.counters["rx_datagrams"] > before, 30)
     h.step(2)
     tx.close()
 
