@@ -64,3 +64,25 @@ def test_warm_up_and_hold():
     assert hits and hits[0][0] * DT >= c.warmup_s  # nothing declared while warming up
     # The same rotor is not declared again within hold_s (the slow estimator has it).
     assert len(hits) == 1
+
+
+@pytest.mark.parametrize("part", [0.2, 0.5, 0.8])
+def test_the_sample_the_loss_happened_in_does_not_shorten_the_jump(part):
+    """The IMU averages over its interval: a loss in the middle of one shows only in part in
+    that sample. The jump is what the samples after it show (before: a complete loss read at
+    the onset sample moved the estimate to about 0.5)."""
+    onset, rotor = 100, 2
+
+    def residual(k, eta):
+        truth = np.ones(4)
+        if k == onset:
+            truth[rotor] = 1.0 - part  # the interval the rotor died in
+        elif k > onset:
+            truth[rotor] = 0.0
+        return PHI @ (truth - eta)
+
+    hits = _run(residual)
+    assert len(hits) == 1
+    k, d = hits[0]
+    assert d.rotor == rotor and onset <= k <= onset + 2
+    assert d.loss == pytest.approx(1.0, abs=0.05)
