@@ -188,6 +188,10 @@ class UdpLink:
     def pending(self) -> int:
         return len(self._queue)
 
+    def pending_of(self, msg_type: str) -> int:
+        """Queued messages of one type (tests, diagnostics)."""
+        return sum(1 for item in list(self._queue) if item[0] == "msg" and item[1].get_type() == msg_type)
+
     def peek(self):
         """The oldest queued item without taking it (None when empty)."""
         q = self._queue

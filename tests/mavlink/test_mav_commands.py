@@ -45,14 +45,14 @@ def test_retransmission_is_idempotent(harness):
     harness.step(110)
     c.connect(2)
     udp = harness.ep.links["gcs"].udp
-    n0 = udp.counters["rx_frames"]
     c.conn.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
     c.conn.mav.command_long_send(1, 1, 400, 1, 1, 0, 0, 0, 0, 0, 0)  # retry before the answer
     # both copies queued before any poll (waits in wall time, never steps): one poll sees both
-    assert harness.run_until(lambda: udp.counters["rx_frames"] >= n0 + 2, 30)
+    # (counted by type: the client's heartbeats arrive on the same link)
+    assert harness.run_until(lambda: udp.pending_of("COMMAND_LONG") >= 2, 30)
     harness.step(2)
     c.conn.mav.command_long_send(1, 1, 400, 2, 1, 0, 0, 0, 0, 0, 0)  # retry after the answer
-    assert harness.run_until(lambda: udp.pending() > 0, 30)
+    assert harness.run_until(lambda: udp.pending_of("COMMAND_LONG") >= 1, 30)
     harness.step(2)
     acks = []
     while (m := c.recv(lambda m: m.get_type() == "COMMAND_ACK", 0.3)) is not None:
