@@ -31,12 +31,13 @@ def vehicle_state(gt, now_us: int) -> VehicleState:
                         phi_rate=gt.phi_rate, psi_rate=gt.psi_rate)
 
 
-def _commands(T_delivered: np.ndarray, eff: np.ndarray | None) -> np.ndarray:
-    """Commands that deliver T on rotors of effectiveness eff (a dead rotor is asked for 0)."""
+def _commands(T_delivered: np.ndarray, eff: np.ndarray | None, dead_eta: float) -> np.ndarray:
+    """Commands that deliver T on rotors of effectiveness eff (below dead_eta, the NMPC's dead
+    rotor, it is asked for 0)."""
     if eff is None:
         return T_delivered
     e = np.clip(np.asarray(eff, dtype=float), 0.0, 1.0)
-    return np.where(e > 0.05, T_delivered / np.where(e > 0.05, e, 1.0), 0.0)
+    return np.where(e >= dead_eta, T_delivered / np.where(e >= dead_eta, e, 1.0), 0.0)
 
 
 @dataclass
@@ -59,7 +60,7 @@ def closed_loop(controller: NmpcController, articulation: str = "full", rotor: i
                 t_fault_s: float = 0.5, duration_s: float = 4.0, rate_hz: float = 100.0,
                 lost_fraction: float = 1.0, tell_effectiveness: bool = True, model: M4Model = NOMINAL,
                 shadows: tuple = (), shadow_every: int = 10, reference: ReferenceTrajectory | None = None,
-                collocate_s: float | None = None) -> Flight:
+                collocate_s: float | None = None, believed=None) -> Flight:
     """Hover at HOVER_P_N on the pybullet plant, lose `lost_fraction` of rotor `rotor`
     (1-based) at t_fault_s. The NMPC flies on the true state; the plant gets NmpcPlan.T (the
     delivered thrust planned) as motor commands, divided by the true effectiveness when the
@@ -67,8 +68,11 @@ def closed_loop(controller: NmpcController, articulation: str = "full", rotor: i
     controller is given the true effectiveness (GroundTruth.effectiveness). `shadows` are
     extra controllers solving the same states every `shadow_every` ticks (timing only).
     collocate_s: hand the NMPC the reference collocated from the current state over that
-    many seconds, every tick, as the navigator does in the agile configuration."""
+    many seconds, every tick, as the navigator does in the agile configuration. believed(eff):
+    the estimate the flight software holds instead of the truth (a stale one, say); the NMPC
+    plans with it and the rig's commands divide by it, as the mixer does with its estimate."""
     ref = reference if reference is not None else hover_reference()
+    dead_eta = controller.cfg.dead_rotor_eta
     flight = Flight()
     shadow_ms: list[list[float]] = [[] for _ in shadows]
     period = int(round(1000 / rate_hz))
@@ -87,6 +91,8 @@ def closed_loop(controller: NmpcController, articulation: str = "full", rotor: i
                 gt = plant.truth()
                 st = vehicle_state(gt, now_us)
                 eff = gt.effectiveness if tell_effectiveness else None
+                if eff is not None and believed is not None:
+                    eff = believed(eff)
                 t0 = time.thread_time()
                 tick_ref = ref if collocate_s is None else _collocated(ref, controller, gt, now_us, collocate_s)
                 plan = controller.step(now_us, st, tick_ref, eff, True)
@@ -97,8 +103,8 @@ def closed_loop(controller: NmpcController, articulation: str = "full", rotor: i
                         sh.step(now_us, st, ref, eff, True)
                         shadow_ms[i].append(1e3 * (time.thread_time() - t1))
                 tick += 1
-                # the plan is delivered thrust; told the effectiveness, the rig commands it
-                plant.set_motor_thrusts(_commands(plan.T, eff))
+                # the plan is delivered thrust; told an effectiveness, the rig commands by it
+                plant.set_motor_thrusts(_commands(plan.T, eff, dead_eta))
                 plant.set_joint_accelerations(plan.phi_acc, plan.psi_acc)
                 flight.t_s.append(now_us * 1e-6)
                 flight.p_N.append(np.array(gt.p_N))

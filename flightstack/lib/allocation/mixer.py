@@ -16,7 +16,6 @@ and `rejected_count` goes up.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,6 +24,7 @@ from flightstack.lib.allocation.allocator import AllocatorConfig, ControlAllocat
 from flightstack.lib.allocation.posture import PostureTerms
 from flightstack.lib.allocation.motor_output import PwmConfig, motor_outputs
 from flightstack.lib.rate_control.rate_control import RateControlConfig, RateController, interpolate_rates
+from flightstack.lib.finite import all_finite
 from flightstack.model.m4 import N_ROTORS, M4Model
 from flightstack.topics import (ActuatorMotors, ControlAllocatorStatus, FailureDetectorStatus, JointCommand,
                                 NmpcPlan, VehicleState)
@@ -61,14 +61,6 @@ class MixerOutputs:
 
 
 _BITS = np.arange(N_ROTORS)
-
-
-def _finite(*arrays) -> bool:
-    # A sum is finite iff every term is (short of overflow): one cheap reduction per array.
-    try:
-        return all(math.isfinite(float(a.sum() if isinstance(a, np.ndarray) else np.sum(a))) for a in arrays)
-    except (TypeError, ValueError):
-        return False
 
 
 def _bits(mask: int) -> np.ndarray:
@@ -119,7 +111,7 @@ class Mixer:
         if c.failure_mode == 1:
             eta[_bits(failure.motor_failure_mask)] = 0.0
         elif c.failure_mode == 2:
-            if est.shape == (n,) and _finite(est):
+            if est.shape == (n,) and all_finite(est):
                 eta = np.minimum(np.maximum(est, 0.0), 1.0)
                 eta[eta < c.eta_min] = 0.0
         self._eta_key, self._eta_cached = key, eta
@@ -151,8 +143,8 @@ class Mixer:
                                  joints, nan6, np.zeros(3))
         w_ref = interpolate_rates(plan.t_us, plan.w_B, now_us)
         plan_ok, t_plan, _, _ = self._terms_of(plan)
-        good = (st is not None and plan_ok and _finite(st.phi, st.psi, st.w_B)
-                and (w_ref is None or _finite(w_ref)))
+        good = (st is not None and plan_ok and all_finite(st.phi, st.psi, st.w_B)
+                and (w_ref is None or all_finite(w_ref)))
         if not good:
             return self._hold(now_us, T_max, stopped, handled, joints)
         phi = np.asarray(st.phi, dtype=float)
@@ -199,7 +191,7 @@ class Mixer:
         n = N_ROTORS
         T_max = self.model.limits.thrust_max_N
         T_plan = np.asarray(plan.T, dtype=float)
-        ok = T_plan.shape == (n,) and _finite(T_plan)
+        ok = T_plan.shape == (n,) and all_finite(T_plan)
         t_plan = np.minimum(np.maximum(T_plan, 0.0), T_max) if ok else None
         lim = self.model.limits.joint_acc_max_rad_s2
 

@@ -20,13 +20,9 @@ from flightstack.lib.failure_detector.attitude_check import AttitudeCheckConfig,
 from flightstack.lib.failure_detector.effectiveness_estimator import EffectivenessEstimator, EstimatorConfig
 from flightstack.lib.failure_detector.isolation import IsolationConfig, IsolationEvent, RotorFailureIsolator
 from flightstack.lib.failure_detector.sudden_loss import SuddenLoss, SuddenLossConfig, SuddenLossDetector
+from flightstack.lib.finite import all_finite
 from flightstack.model.m4 import N_ROTORS, M4Model
 from flightstack.topics import FailureDetectorStatus, SensorImu, StatusText, VehicleState
-
-
-def _finite(*arrays) -> bool:
-    """Every entry finite (a sum is finite iff its terms are, overflow aside)."""
-    return all(math.isfinite(float(np.sum(a))) for a in arrays)
 
 
 @dataclass(frozen=True)
@@ -142,7 +138,7 @@ class FailureDetector:
             self._propagate_to(ts)
             dt = (ts - self._t_imu_us) * 1e-6 if self._t_imu_us is not None else 0.0
             self._t_imu_us = ts
-            usable = st is not None and _finite(imu.accel_B, imu.gyro_B, st.phi, st.psi, st.phi_rate)
+            usable = st is not None and all_finite(imu.accel_B, imu.gyro_B, st.phi, st.psi, st.phi_rate)
             thrust = float(self.estimator.T_applied.sum())
             self.learning = bool(inp.armed and not inp.landed and usable and dt < 0.05
                                  and thrust >= c.min_thrust_to_weight * self.model.weight_N)

@@ -266,19 +266,19 @@ def whiten(r, Phi, S, a, b):
 @njit(cache=True)
 def glr_best(A, Bw, NIS, count, loss_min, explain_max_per_dof, held):
     """The best sudden-loss candidate over every change point in the window (rows: samples,
-    newest last, the last `count` valid) and rotor: (rotor, loss, g, loss after), rotor -1
-    when none. Suffix sums from the newest sample back: a, b, nis over the last k samples;
-    g = a^2 / b, loss = -a / b; a candidate loses at least loss_min, is not held, and explains
-    the residual (nis - g <= explain_max_per_dof * 6 k). `loss after` leaves out the suffix's
-    oldest sample when it has more than one: the IMU averages over its interval, so the sample
-    the loss happened in shows only part of it."""
+    newest last, the last `count` valid) and rotor: (rotor, loss, g), rotor -1 when none.
+    Suffix sums from the newest sample back: a, b, nis over the last k samples; g = a^2 / b,
+    loss = -a / b; a candidate loses at least loss_min, is not held, and explains the residual
+    (nis - g <= explain_max_per_dof * 6 k). The loss returned leaves out the suffix's oldest
+    sample when it has more than one: the IMU averages over its interval, so the sample the
+    loss happened in shows only part of it."""
     K, n = A.shape
     a = np.zeros(n)
     b = np.zeros(n)
     a_prev = np.zeros(n)  # the suffix one sample shorter
     b_prev = np.zeros(n)
     nis = 0.0
-    best_i, best_d, best_g, best_after = -1, 0.0, -math.inf, 0.0
+    best_i, best_g, best_loss = -1, -math.inf, 0.0
     for k in range(1, count + 1):
         row = K - k
         nis += NIS[row]
@@ -293,5 +293,5 @@ def glr_best(A, Bw, NIS, count, loss_min, explain_max_per_dof, held):
             d = -a[i] / b[i]  # a loss makes the residual negative along Phi_i
             if d >= loss_min and nis - g <= explain_max_per_dof * 6 * k and g > best_g:
                 after = -a_prev[i] / b_prev[i] if k > 1 and b_prev[i] > 1e-9 else d
-                best_i, best_d, best_g, best_after = i, d, g, max(d, after)
-    return best_i, best_d, best_g, best_after
+                best_i, best_g, best_loss = i, g, max(d, after)
+    return best_i, best_loss, best_g

@@ -85,9 +85,9 @@ class SuddenLossDetector:
         self._a[-1], self._b[-1], self._nis[-1] = a1, b1, nis1
         self._count = min(self._count + 1, c.window)
         # Every change point at once (kernels.glr_best).
-        i, _, g, d_after = kernels.glr_best(self._a, self._b, self._nis, self._count, c.loss_min,
+        i, loss, g = kernels.glr_best(self._a, self._b, self._nis, self._count, c.loss_min,
                                             c.explain_max_per_dof, t_s < self._hold_until_s)
-        best = SuddenLoss(int(i), float(d_after), float(g)) if i >= 0 else None
+        best = SuddenLoss(int(i), float(loss), float(g)) if i >= 0 else None
         self.g_last = 0.0 if best is None else best.g
         if best is None or best.g < c.g_min:
             self._candidate = None

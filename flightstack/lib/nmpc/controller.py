@@ -20,14 +20,11 @@ from flightstack.lib.nmpc.disturbance import DisturbanceObserver
 from flightstack.lib.nmpc.ocp import HorizonReference, Ocp
 from flightstack.lib.nmpc.rti import FAILED, RtiSolver, SolveResult
 from flightstack.lib.rotation import quat_to_euler
+from flightstack.lib.finite import all_finite
 from flightstack.model.m4 import M4Model
 from flightstack.topics import NmpcPlan, ReferenceTrajectory, VehicleState
 
 STATUS_OK, STATUS_MAX_ITER, STATUS_HELD, STATUS_BAD_INPUT = 0, 1, 2, 3
-
-
-def _finite(*arrays) -> bool:
-    return all(np.all(np.isfinite(np.asarray(a, dtype=float))) for a in arrays)
 
 
 def sample_reference(ref: ReferenceTrajectory, t_us: np.ndarray) -> HorizonReference:
@@ -140,7 +137,7 @@ class NmpcController:
             plan = self._zero_plan(now_us, sample_us)
             self._last_plan = plan
             return plan
-        if state is None or not _finite(state.p_N, state.v_N, state.q_NB, state.w_B, state.phi,
+        if state is None or not all_finite(state.p_N, state.v_N, state.q_NB, state.w_B, state.phi,
                                         state.psi, state.phi_rate, state.psi_rate):
             return self._bad(now_us, sample_us)
         x0 = self.state_vector(state)
@@ -180,7 +177,7 @@ class NmpcController:
         solve_us = int(1e6 * (time.perf_counter() - t0))
         self._prev_t_us = now_us
         self.last_result = res
-        ok = res.status != FAILED and _finite(res.U, res.X)
+        ok = res.status != FAILED and all_finite(res.U, res.X)
         late = self.cfg.deadline_us > 0 and solve_us > self.cfg.deadline_us
         if ok and not late:
             # inputs leave here inside their bounds, whatever the solver tolerances did

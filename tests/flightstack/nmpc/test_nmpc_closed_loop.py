@@ -84,24 +84,19 @@ def test_fault_information_decides_recovery():
     assert e["max_tilt_deg"] > 60.0 or e["altitude_loss_m"] > 1.0
 
 
-class _StaleEstimate:
-    """Tells the controller rotor 4 is at 67 % while it really lost 66 % (0.34): an
-    effectiveness estimate one fault step behind, as a failure detector can be."""
-
-    def __init__(self, ctrl):
-        self.ctrl = ctrl
-
-    def step(self, now_us, state, ref, eff, armed):
-        told = None if eff is None else np.where(eff < 1.0, 0.67, 1.0)
-        return self.ctrl.step(now_us, state, ref, told, armed)
+def _stale(eff):
+    """Rotor 4 believed at 67 % while it really lost 66 % (0.34): an effectiveness estimate one
+    fault step behind, as a failure detector can be (the NMPC plans with it, the commands
+    divide by it)."""
+    return np.where(eff < 1.0, 0.67, 1.0)
 
 
 def test_disturbance_observer_absorbs_a_stale_effectiveness_estimate():
     out = {}
     for dob in (False, True):
         c = NmpcController(NOMINAL, nmpc_config.fault_tolerant("full", disturbance_observer=dob))
-        fl = closed_loop(_StaleEstimate(c), "full", rotor=4, t_fault_s=T_FAULT, duration_s=T_FAULT + 3.5,
-                         lost_fraction=0.66)
+        fl = closed_loop(c, "full", rotor=4, t_fault_s=T_FAULT, duration_s=T_FAULT + 3.5,
+                         lost_fraction=0.66, believed=_stale)
         a = fl.arrays()
         out[dob] = (np.degrees(np.abs(a["euler"][-1, :2]).max()), errors(fl, T_FAULT)["max_pos_err_m"])
     assert out[False][0] > 5.0  # settles tilted on the wrong model
