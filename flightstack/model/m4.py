@@ -193,17 +193,26 @@ def rotor_geometry(model: M4Model, phi, psi, i: int | None = None, m=np) -> Roto
     i = None: all four rotors at once (phi, psi arrays of 4; `m` = numpy). i = 0..3: rotor i
     alone (phi, psi scalars; `m` = math or casadi for the NMPC's symbolic model)."""
     fore, side = (_FORE, _SIDE) if i is None else (LEG_FORE[i], LEG_SIDE[i])
-    L = model.leg_length_m
-    sp, cp = m.sin(phi), m.cos(phi)
-    ss, cs = m.sin(psi), m.cos(psi)
+    r, n, d, dd, hip = leg_geometry(fore, side, model.leg_length_m, model.hip_x_m, model.hip_y_m,
+                                    m.sin(phi), m.cos(phi), m.sin(psi), m.cos(psi))
+    return RotorGeometry(r, n, d, dd, hip)
+
+
+def leg_geometry(fore, side, L, hip_x, hip_y, sp, cp, ss, cs):
+    """The formula behind rotor_geometry, from sin/cos of phi and psi: plain arithmetic, so
+    floats, numpy arrays, CasADi expressions and the compiled posture kernel
+    (leg_geometry_compiled) all evaluate this one definition. Returns (r, n, d, dd_dphi, hip)."""
     # Leg direction after the sagittal swing: horizontal fore/aft at phi=0, down at pi/2.
     d = (fore * cp, 0.0 * cp, sp)
     dd = (-fore * sp, 0.0 * sp, cp)
-    r = (fore * (model.hip_x_m + L * cp), side * model.hip_y_m, L * sp)
+    r = (fore * (hip_x + L * cp), side * hip_y, L * sp)
     # Rotor axis: up (-z) at rest, perpendicular to the leg in its vertical plane (tilted
     # fore/aft by phi), then rolled about the leg axis inward (toward -side) by psi.
     n = (cs * fore * sp, -side * ss, -cs * cp)
-    return RotorGeometry(r, n, d, dd, (fore * model.hip_x_m, side * model.hip_y_m, 0.0))
+    return r, n, d, dd, (fore * hip_x, side * hip_y, 0.0)
+
+
+leg_geometry_compiled = njit(cache=True)(leg_geometry)
 
 
 def rotor_geometry_np(model: M4Model, phi: np.ndarray, psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

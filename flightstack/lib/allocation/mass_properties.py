@@ -43,25 +43,31 @@ def mass_properties_of(model: M4Model, g: RotorGeometry) -> MassProperties:
     return mass_properties_rows(model, _rows(g.hip), _rows(g.d), _rows(g.dd_dphi), _rows(g.n))
 
 
-def mass_properties_rows(model: M4Model, hip: np.ndarray, d: np.ndarray, dd_dphi: np.ndarray,
-                         n: np.ndarray) -> MassProperties:
-    """From per-rotor geometry rows [4, 3] (hip, leg direction, its phi-derivative, rotor
-    axis): the parts along each leg as point masses, plus the rod and disc inertias the URDF
-    gives them."""
+def mass_constants(model: M4Model) -> tuple:
+    """(point masses, their distances along the leg, axial terms, body mass, body inertia):
+    per leg the link mass half-way along the leg and the rotor mass at its end, with the rod
+    and disc inertias the URDF gives them (axial: see _mass_kernel)."""
     L = model.leg_length_m
     ml, mr = model.leg_link_mass_kg, model.rotor_mass_kg
-    pm, ps = np.array([ml, mr]), np.array([L / 2, L])
     rl = model.rotor_thickness_m / 2  # sitl.urdf.leg_radius_m
     la, lp = ml * rl * rl / 2, ml * (3 * rl * rl + L * L) / 12  # link rod: axial, perpendicular
     R, h = model.rotor_radius_m, model.rotor_thickness_m
     ra, rp = mr * R * R / 2, mr * (3 * R * R + h * h) / 12  # rotor disc
     axial = np.array([N_ROTORS * (lp + rp), la - lp, ra - rp])
+    return (np.array([ml, mr]), np.array([L / 2, L]), axial, float(model.body_mass_kg),
+            np.ascontiguousarray(model.body_inertia_kgm2, dtype=float))
+
+
+def mass_properties_rows(model: M4Model, hip: np.ndarray, d: np.ndarray, dd_dphi: np.ndarray,
+                         n: np.ndarray) -> MassProperties:
+    """From per-rotor geometry rows [4, 3] (hip, leg direction, its phi-derivative, rotor
+    axis)."""
+    pm, ps, axial, body_mass, body_I = mass_constants(model)
     n_pts = N_ROTORS * len(pm)
     com, I_c = np.empty(3), np.empty((3, 3))
     m_pts, r_pts, dr_pts = np.empty(n_pts), np.empty((n_pts, 3)), np.empty((n_pts, 3))
     leg_of = np.empty(n_pts, dtype=np.int64)
-    m_tot = _mass_kernel(hip, d, dd_dphi, n, pm, ps, axial, float(model.body_mass_kg), model.body_inertia_kgm2,
-                         com, I_c, m_pts, r_pts, dr_pts, leg_of)
+    m_tot = _mass_kernel(hip, d, dd_dphi, n, pm, ps, axial, body_mass, body_I, com, I_c, m_pts, r_pts, dr_pts, leg_of)
     return MassProperties(m_tot, com, I_c, m_pts, r_pts, dr_pts, leg_of)
 
 

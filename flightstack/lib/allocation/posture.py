@@ -14,10 +14,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from flightstack.lib.allocation.effectiveness import shift_moments
-from flightstack.lib.allocation.mass_properties import MassProperties, mass_properties_rows
-from flightstack.model.m4 import SPIN, M4Model, effectiveness_rows, rotor_geometry
+from flightstack.lib.allocation.mass_properties import MassProperties, _mass_kernel, mass_constants
+from flightstack.model.m4 import LEG_FORE, LEG_SIDE, N_ROTORS, SPIN, M4Model, effectiveness_rows, leg_geometry_compiled
 
 QUANTUM_RAD = 1e-3
 _SPIN_K = np.asarray(SPIN, dtype=float)
@@ -33,17 +33,52 @@ class Posture:
 
 
 def posture_term(model: M4Model, phi: np.ndarray, psi: np.ndarray) -> tuple[MassProperties, np.ndarray]:
-    """(mass properties, B about the centre of mass) at joint angles phi[4], psi[4], from one
-    evaluation of the legs' geometry (per rotor in floats: numpy's per-call cost on 4-vectors
-    would dominate at 250 Hz)."""
-    phi_l, psi_l = np.asarray(phi, dtype=float).tolist(), np.asarray(psi, dtype=float).tolist()
-    gs = [rotor_geometry(model, phi_l[i], psi_l[i], i=i, m=math) for i in range(len(phi_l))]
-    rows = np.array([(*g.hip, *g.d, *g.dd_dphi, *g.n, *g.r) for g in gs])
-    hip, d, dd, n, r = (np.ascontiguousarray(rows[:, k:k + 3]) for k in range(0, 15, 3))
-    mp = mass_properties_rows(model, hip, d, dd, n)
-    B = np.empty((6, len(gs)))
-    effectiveness_rows(r, n, _SPIN_K * model.k_moment, B)
-    return mp, shift_moments(B, mp.com_B)
+    """(mass properties, B about the centre of mass) at joint angles phi[4], psi[4]: the legs'
+    geometry (m4.leg_geometry), the mass sums and B in one compiled call."""
+    c = _constants(model)
+    com, I_c, B_c = np.empty(3), np.empty((3, 3)), np.empty((6, N_ROTORS))
+    n_pts = N_ROTORS * len(c[_POINT_MASSES])
+    m_pts, r_pts, dr_pts = np.empty(n_pts), np.empty((n_pts, 3)), np.empty((n_pts, 3))
+    leg_of = np.empty(n_pts, dtype=np.int64)
+    m_tot = _posture_kernel(np.asarray(phi, dtype=float), np.asarray(psi, dtype=float), *c,
+                            com, I_c, m_pts, r_pts, dr_pts, leg_of, B_c)
+    return MassProperties(m_tot, com, I_c, m_pts, r_pts, dr_pts, leg_of), B_c
+
+
+_CONSTANTS: dict[int, tuple] = {}
+_POINT_MASSES = 6  # index of mass_constants' point masses in _constants(model)
+
+
+def _constants(model: M4Model) -> tuple:
+    """The posture kernel's per-model constants, derived once per model."""
+    hit = _CONSTANTS.get(id(model))
+    if hit is None or hit[0] is not model:
+        geo = (np.asarray(LEG_FORE, dtype=float), np.asarray(LEG_SIDE, dtype=float), float(model.leg_length_m),
+               float(model.hip_x_m), float(model.hip_y_m), _SPIN_K * model.k_moment)
+        hit = _CONSTANTS[id(model)] = (model, geo + mass_constants(model))
+    return hit[1]
+
+
+@njit(cache=True)
+def _posture_kernel(phi, psi, fore, side, L, hip_x, hip_y, km, pm, ps, axial, body_mass, body_I,
+                    com, I_c, m_pts, r_pts, dr_pts, leg_of, B_c):
+    n_rot = phi.shape[0]
+    hip, d, dd = np.empty((n_rot, 3)), np.empty((n_rot, 3)), np.empty((n_rot, 3))
+    nrm, r = np.empty((n_rot, 3)), np.empty((n_rot, 3))
+    for i in range(n_rot):
+        gr, gn, gd, gdd, gh = leg_geometry_compiled(fore[i], side[i], L, hip_x, hip_y, math.sin(phi[i]),
+                                                    math.cos(phi[i]), math.sin(psi[i]), math.cos(psi[i]))
+        for a in range(3):
+            r[i, a], nrm[i, a], d[i, a], dd[i, a], hip[i, a] = gr[a], gn[a], gd[a], gdd[a], gh[a]
+    m_tot = _mass_kernel(hip, d, dd, nrm, pm, ps, axial, body_mass, body_I, com, I_c, m_pts, r_pts, dr_pts, leg_of)
+    effectiveness_rows(r, nrm, km, B_c)
+    # Moments about the centre of mass: tau_c = tau_O - c x F (effectiveness.shift_moments).
+    for i in range(n_rot):
+        fx, fy, fz = B_c[3, i], B_c[4, i], B_c[5, i]
+        B_c[0, i] -= com[1] * fz - com[2] * fy
+        B_c[1, i] -= com[2] * fx - com[0] * fz
+        B_c[2, i] -= com[0] * fy - com[1] * fx
+    return m_tot
 
 
 class PostureTerms:

@@ -18,7 +18,11 @@ def test_term_is_the_mass_properties_and_b_at_the_quantised_posture():
         mp = mass_properties(NOMINAL, t.phi, t.psi)
         np.testing.assert_array_equal(t.mass.com_B, mp.com_B)
         np.testing.assert_array_equal(t.mass.inertia_com_B, mp.inertia_com_B)
-        np.testing.assert_array_equal(t.B_c, shift_moments(effectiveness_matrix(NOMINAL, t.phi, t.psi), mp.com_B))
+        for k in ("point_mass_kg", "point_r_B", "point_dr_dphi", "point_leg"):  # the detector's point masses
+            np.testing.assert_array_equal(getattr(t.mass, k), getattr(mp, k))
+        # The compiled term sums c x F in its own order: equal to rounding.
+        np.testing.assert_allclose(t.B_c, shift_moments(effectiveness_matrix(NOMINAL, t.phi, t.psi), mp.com_B),
+                                   rtol=1e-14, atol=1e-15)
 
 
 def test_shared_term_does_not_depend_on_who_asked_first():
