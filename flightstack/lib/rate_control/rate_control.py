@@ -19,9 +19,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-
-
-_NOT_FROZEN = np.zeros(3, dtype=bool)
+from numba import njit
 
 
 def _v3(x) -> np.ndarray:
@@ -62,7 +60,8 @@ class RateController:
     def reset(self) -> None:
         """Forget the integrator and the derivative history (disarmed, landed)."""
         self._int = np.zeros(3)
-        self._w_prev: np.ndarray | None = None
+        self._w_prev = np.zeros(3)
+        self._has_prev = False
         self._dw_f = np.zeros(3)
         self._t_prev_us: int | None = None
 
@@ -83,32 +82,43 @@ class RateController:
         else:
             dt = min((now_us - self._t_prev_us) * 1e-6, 5 * c.dt_nominal_s)
         self._t_prev_us = now_us
-        w_ref_B, w_B = _v3(w_ref_B), _v3(w_B)
-        e = w_ref_B - w_B
-        # Derivative on the measurement, first-order low-pass.
-        if self._w_prev is None:
-            dw = np.zeros(3)
-        else:
-            dw = (w_B - self._w_prev) / dt
-        self._w_prev = w_B
         a = 1.0 - math.exp(-2 * math.pi * c.d_cutoff_hz * dt)
-        self._dw_f = self._dw_f + a * (dw - self._dw_f)
-        alpha = self._kp * e - self._kd * self._dw_f + self._kff * w_ref_B
-        frozen = _NOT_FROZEN
-        if integrate:
-            d_int = inertia_B @ (self._ki * e) * dt
-            if unallocated_torque_B is not None:
-                u = _v3(unallocated_torque_B)
-                if math.isfinite(float(u.sum())):
-                    # Torque short of demand in the direction this increment pushes: hold.
-                    thr = c.aw_threshold_Nm
-                    frozen = ((u > thr) & (d_int > 0)) | ((u < -thr) & (d_int < 0))
-                    if frozen.any():
-                        d_int = np.where(frozen, 0.0, d_int)
-            lim = self._lim
-            self._int = np.clip(self._int + d_int, -lim, lim)
-        torque = inertia_B @ alpha + self._int
-        return RateOutput(torque, e, self._int.copy(), frozen.copy())
+        u = _NO_TORQUE if unallocated_torque_B is None else _v3(unallocated_torque_B)
+        torque, e, frozen = np.empty(3), np.empty(3), np.zeros(3, dtype=np.bool_)
+        _rate_kernel(dt, a, _v3(w_ref_B), _v3(w_B), np.asarray(inertia_B, dtype=float), u, integrate,
+                     self._has_prev, self._kp, self._ki, self._kd, self._kff, self._lim, c.aw_threshold_Nm,
+                     self._int, self._w_prev, self._dw_f, torque, e, frozen)
+        self._has_prev = True
+        return RateOutput(torque, e, self._int.copy(), frozen)
+
+
+_NO_TORQUE = np.zeros(3)  # no unallocated torque reported: nothing to hold
+
+
+@njit(cache=True)
+def _rate_kernel(dt, a, w_ref, w, I, u, integrate, has_prev, kp, ki, kd, kff, lim, thr,
+                 integ, w_prev, dw_f, torque, e, frozen):
+    """One step of the loop in the module docstring, in place: integ, w_prev, dw_f are the
+    state; torque, e, frozen the outputs. A non-finite u holds nothing (u is then ignored)."""
+    alpha, d_int = np.empty(3), np.empty(3)
+    for k in range(3):
+        e[k] = w_ref[k] - w[k]
+        dw = (w[k] - w_prev[k]) / dt if has_prev else 0.0  # derivative on the measurement
+        w_prev[k] = w[k]
+        dw_f[k] = dw_f[k] + a * (dw - dw_f[k])
+        alpha[k] = kp[k] * e[k] - kd[k] * dw_f[k] + kff[k] * w_ref[k]
+    if integrate:
+        u_ok = math.isfinite(u[0] + u[1] + u[2])
+        for r in range(3):
+            d_int[r] = (I[r, 0] * (ki[0] * e[0]) + I[r, 1] * (ki[1] * e[1]) + I[r, 2] * (ki[2] * e[2])) * dt
+            # Torque short of demand in the direction this increment pushes: hold.
+            if u_ok and ((u[r] > thr and d_int[r] > 0) or (u[r] < -thr and d_int[r] < 0)):
+                frozen[r] = True
+                d_int[r] = 0.0
+        for r in range(3):
+            integ[r] = min(max(integ[r] + d_int[r], -lim[r]), lim[r])
+    for r in range(3):
+        torque[r] = I[r, 0] * alpha[0] + I[r, 1] * alpha[1] + I[r, 2] * alpha[2] + integ[r]
 
 
 def interpolate_rates(t_us: np.ndarray, w_B: np.ndarray, now_us: int) -> np.ndarray | None:
