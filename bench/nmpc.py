@@ -13,6 +13,8 @@ cannot run faster here). The closed loop itself is sitl/nmpc_rig.py (the tests f
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from flightstack.lib.nmpc import config as nmpc_config
@@ -76,6 +78,10 @@ def run(duration_s: float = 1.2, t_fault_s: float = 0.2) -> dict:
                          tell_effectiveness=info == "effectiveness")
         fault[info] = errors(f4, t_fault_s)
     out["fault_information"] = fault
+    out["qp_pdas_vs_hpipm"] = qp_comparison(t_fault_s, duration_s)
+    # PDAS run to the exact QP solution (soft-constraint penalties may be released in every
+    # iteration, up to 50): what the agreement is when neither solver stops early
+    out["qp_pdas_exact_vs_hpipm"] = qp_comparison(t_fault_s, duration_s, exact=True, fly_hpipm=False)
     # speed-ups from single-pass medians on both sides (the baselines are timed once)
     med = out["rti_n20"]["single_pass"]["median_ms"]
     out["speedup_vs_thesis"] = out["thesis_ipopt_n5"]["median_ms"] / med
@@ -84,6 +90,78 @@ def run(duration_s: float = 1.2, t_fault_s: float = 0.2) -> dict:
                     "rti_p99_le_5ms": out["rti_n20"]["p99_ms"] <= 5.0,
                     "ge_40x_thesis": out["speedup_vs_thesis"] >= 40.0,
                     "ge_100x_ipopt_n20": out["speedup_vs_ipopt_n20"] >= 100.0}
+    return out
+
+
+_QP_DATA = ("x0", "P", "dt", "Xref", "Uref", "Qw", "Rw", "lbu", "ubu", "lc", "uc", "Zc", "opt", "X", "U")
+
+
+def qp_comparison(t_fault_s: float, duration_s: float, exact: bool = False, fly_hpipm: bool = True) -> dict:
+    """Our Riccati active-set QP (PDAS) against HPIPM on the same QPs: the RTI flies the
+    scenario with PDAS; before each of its QPs HPIPM gets a copy of the same data (the same
+    linearisation point, bounds, soft constraints, proximal terms) and solves it too. Times
+    are this thread's CPU time per QP: `solve` includes the linearisation (in C for PDAS, one
+    compiled CasADi call for HPIPM), `qp` the QP alone. Then the RTI flies the scenario with
+    HPIPM as its QP solver (its own closed loop). The default PDAS may release a soft-constraint
+    penalty only in its first 3 iterations (then the set only grows, so it stops early, at a
+    nearby point); exact=True lets it release always (up to 50 iterations): the exact QP
+    solution, which HPIPM must match to its tolerance."""
+    from flightstack.lib.nmpc.hpipm_qp import HpipmRti
+
+    md, cfg = NOMINAL, nmpc_config.fault_tolerant("full")
+    rti = NmpcController(md, cfg)
+    closed_loop(rti, duration_s=0.02, rotor=None)
+    rti.reset()
+    hp = HpipmRti(rti.ocp, rti.solver.key)
+    be = rti.solver.qp
+    pdas_solve = be.solve
+    rec: list[dict] = []
+    L = rti.ocp.L
+
+    def both() -> int:
+        for name in _QP_DATA:
+            getattr(hp, name)[...] = getattr(be, name)
+        t0 = time.thread_time()
+        hs = hp.solve()
+        t1 = time.thread_time()
+        ps = pdas_solve()
+        t2 = time.thread_time()
+        pi, hi = be.info_dict(), hp.info_dict()
+        rec.append({"pdas_ms": 1e3 * (t2 - t1), "hpipm_ms": 1e3 * (t1 - t0), "pdas_qp_ms": 1e3 * pi["qp_s"],
+                    "hpipm_qp_ms": 1e3 * hi["qp_s"], "pdas_it": pi["iterations"], "hpipm_it": hi["iterations"],
+                    "hpipm_ok": hs == 0, "pdas_ok": ps == 0,
+                    "dT_N": float(np.abs(be.U[:, L.T] - hp.U[:, L.T]).max()),
+                    "dU": float(np.abs(be.U - hp.U).max()), "dX": float(np.abs(be.X - hp.X).max()),
+                    "dcost_rel": abs(pi["cost"] - hi["cost"]) / max(abs(pi["cost"]), 1e-9)})
+        return ps
+
+    if exact:
+        be.opt[0] = be.opt[6] = 50
+    be.solve = both
+    closed_loop(rti, t_fault_s=t_fault_s, duration_s=duration_s)
+    be.solve = pdas_solve
+    col = {k: np.array([r[k] for r in rec], dtype=float) for k in rec[0]}
+    pdas_med, hp_med = float(np.median(col["pdas_ms"])), float(np.median(col["hpipm_ms"]))
+    out = {
+        "n_qps": len(rec),
+        "pdas": {"solve": _stats(col["pdas_ms"]), "qp": _stats(col["pdas_qp_ms"]),
+                 "iterations_median": float(np.median(col["pdas_it"])), "converged": int(col["pdas_ok"].sum())},
+        "hpipm": {"solve": _stats(col["hpipm_ms"]), "qp": _stats(col["hpipm_qp_ms"]), "mode": "speed_abs",
+                  "iterations_median": float(np.median(col["hpipm_it"])), "converged": int(col["hpipm_ok"].sum())},
+        "agreement": {"max_dT_N": float(col["dT_N"].max()), "p99_dT_N": float(np.percentile(col["dT_N"], 99)),
+                      "max_dU": float(col["dU"].max()), "max_dX": float(col["dX"].max()),
+                      "max_dcost_rel": float(col["dcost_rel"].max())},
+        "pdas_faster_by_solve": hp_med / pdas_med,
+        "pdas_faster_by_qp": float(np.median(col["hpipm_qp_ms"]) / np.median(col["pdas_qp_ms"])),
+        "faster": "pdas" if pdas_med < hp_med else "hpipm",
+    }
+    if fly_hpipm:
+        hrti = NmpcController(md, cfg, backend="hpipm")
+        closed_loop(hrti, duration_s=0.02, rotor=None)
+        hrti.reset()
+        fh = closed_loop(hrti, t_fault_s=t_fault_s, duration_s=duration_s)
+        out["closed_loop_hpipm"] = {**_stats(fh.solve_ms), "backend": hrti.solver.backend, "rate_hz": 100,
+                                    "errors": errors(fh, t_fault_s)}
     return out
 
 

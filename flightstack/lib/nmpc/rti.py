@@ -1,7 +1,9 @@
 """Real-time iteration (RTI) SQP: one Gauss-Newton QP per tick around the shifted previous
 solution (Diehl's RTI). The QP is solved by the compiled Riccati/active-set solver
 (native.py, rti_pdas.c); without a C compiler by OSQP on a fixed sparsity pattern with the
-derivatives in CasADi's virtual machine (osqp_qp.py)."""
+derivatives in CasADi's virtual machine (osqp_qp.py). backend="hpipm" solves the same QP with
+HPIPM's interior-point method (hpipm_qp.py): measured 20-30x slower here (`m4 bench nmpc`),
+so it is there for comparison, not the default."""
 from __future__ import annotations
 
 import logging
@@ -16,7 +18,7 @@ from flightstack.lib.nmpc.ocp import Ocp
 log = logging.getLogger(__name__)
 
 OK, MAX_ITER, FAILED = 0, 1, 2
-BACKENDS = ("auto", "native", "osqp")
+BACKENDS = ("auto", "native", "osqp", "hpipm")
 
 
 @dataclass
@@ -50,6 +52,10 @@ class RtiSolver:
                 if backend == "native":
                     raise
                 log.warning("native RTI unavailable (%s): using OSQP", e)
+        if backend == "hpipm":
+            from flightstack.lib.nmpc.hpipm_qp import HpipmRti
+            self._impl = HpipmRti(ocp, self.key, cc=cc)
+            self.backend = self._impl.backend
         if self._impl is None:
             from flightstack.lib.nmpc.osqp_qp import OsqpRti
             self._impl = OsqpRti(ocp, self.key, cc=cc)

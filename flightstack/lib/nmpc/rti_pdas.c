@@ -61,7 +61,7 @@ typedef struct {
 
 static double now_s(void) {
     struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t); /* this thread's CPU time: preemption does not count */
     return t.tv_sec + 1e-9 * t.tv_nsec;
 }
 
