@@ -146,14 +146,19 @@ static void stage_state_cost(const rti_t *h, int k, double *M, int ld, int off, 
     }
 }
 
-/* Backward Riccati recursion for the current active sets. Returns 0, or 2 on failure.
+/* Backward Riccati recursion for the current active sets, from stage `from` down (stages
+ * above it saw no active-set change since the last pass: their factors still hold, since a
+ * stage depends only on the sets at and after it). Returns 0, or 2 on failure.
  * Only lower triangles of the symmetric H are formed; P_k is kept full (symmetric). */
-static int riccati(rti_t *h) {
+static int riccati(rti_t *h, int from) {
     const double reg = h->opt[1];
-    memset(h->Pm[NN], 0, sizeof(h->Pm[NN]));
-    memset(h->pv[NN], 0, sizeof(h->pv[NN]));
-    stage_state_cost(h, NN, &h->Pm[NN][0][0], NX, 0, h->pv[NN]);
-    for (int k = NN - 1; k >= 0; k--) {
+    if (from >= NN) {
+        memset(h->Pm[NN], 0, sizeof(h->Pm[NN]));
+        memset(h->pv[NN], 0, sizeof(h->pv[NN]));
+        stage_state_cost(h, NN, &h->Pm[NN][0][0], NX, 0, h->pv[NN]);
+        from = NN - 1;
+    }
+    for (int k = from; k >= 0; k--) {
         double (*Pn)[NX] = h->Pm[k + 1];
         const double *pn = h->pv[k + 1];
         const double *act = h->act_u + (size_t)k * NU;
@@ -321,9 +326,11 @@ static void forward(rti_t *h) {
     }
 }
 
-/* New active sets from the primal iterate and the bound multipliers; returns #changes. */
-static int update_sets(rti_t *h, int *n_active, int release) {
+/* New active sets from the primal iterate and the bound multipliers; returns #changes and
+ * in *last the latest stage whose sets changed (-1: none). */
+static int update_sets(rti_t *h, int *n_active, int release, int *last) {
     int changes = 0, na = 0;
+    *last = -1;
     const double tol_u = h->opt[2], tol_c = h->opt[3];
     for (int k = 0; k < NN; k++) {
         double lam[NX];
@@ -349,7 +356,7 @@ static int update_sets(rti_t *h, int *n_active, int release) {
             if (lbu[i] >= ubu[i]) na_ = -1.0; /* pinned input */
             else if (t > ubu[i] + (act[i] > 0 ? -e : e)) na_ = 1.0;
             else if (t < lbu[i] - (act[i] < 0 ? -e : e)) na_ = -1.0;
-            if (na_ != act[i]) changes++;
+            if (na_ != act[i]) { changes++; if (k > *last) *last = k; }
             act[i] = na_;
             if (na_ != 0.0) na++;
         }
@@ -366,7 +373,7 @@ static int update_sets(rti_t *h, int *n_active, int release) {
             if (v > uc[j] + (act[j] > 0 ? -tol_c : tol_c)) na_ = 1.0;
             else if (v < lc[j] - (act[j] < 0 ? -tol_c : tol_c)) na_ = -1.0;
             if (na_ == 0.0 && act[j] != 0.0 && !release) na_ = act[j];
-            if (na_ != act[j]) changes++;
+            if (na_ != act[j]) { changes++; if (k > *last) *last = k; } /* node k: stage k's cost */
             act[j] = na_;
         }
     }
@@ -404,10 +411,11 @@ int rti_solve(rti_t *h) {
     double t1 = now_s();
     int max_iter = (int)h->opt[0], status = 1, it = 0, changes = 0, n_active = 0;
     if (max_iter < 1) max_iter = 1;
+    int from = NN;
     for (it = 1; it <= max_iter; it++) {
-        if (riccati(h)) { status = 2; break; }
+        if (riccati(h, from)) { status = 2; break; }
         forward(h);
-        changes = update_sets(h, &n_active, it <= (int)h->opt[6]);
+        changes = update_sets(h, &n_active, it <= (int)h->opt[6], &from);
         if (changes == 0) { status = 0; break; }
     }
     if (it > max_iter) it = max_iter;
