@@ -74,6 +74,7 @@ class NmpcController:
         self._prev_t_us: int | None = None
         self._hold: tuple[np.ndarray, float] | None = None
         self.last_result: SolveResult | None = None
+        self._t_rel_us: dict[int, np.ndarray] = {}  # plan node times relative to node k0
 
     # ---- helpers ---------------------------------------------------------------------------
     def state_vector(self, s: VehicleState) -> np.ndarray:
@@ -103,7 +104,10 @@ class NmpcController:
         k0 = min(k0, N - 1)
         u0 = U[k0]
         psi_acc = u0[L.psi_acc] if L.full else np.zeros(4)
-        t_nodes = now_us + np.round(1e6 * (self.ocp.t_nodes - self.ocp.t_nodes[k0])).astype(np.int64)
+        rel = self._t_rel_us.get(k0)
+        if rel is None:
+            rel = self._t_rel_us[k0] = np.round(1e6 * (self.ocp.t_nodes - self.ocp.t_nodes[k0])).astype(np.int64)
+        t_nodes = now_us + rel
         T_max = self.cfg.limits.thrust_max_N
         T_plan = np.clip(U[:, L.T], 0.0, T_max)
         return NmpcPlan(

@@ -28,7 +28,8 @@ def lin_function(rk4: ca.Function, nx: int, nu: int, np_: int) -> ca.Function:
     xn = rk4(x, u, p, dt)
     A = ca.densify(ca.jacobian(xn, x))
     B = ca.densify(ca.jacobian(xn, u))
-    return ca.Function("rom_lin", [x, u, p, dt], [xn, A, B])
+    # cse: common subexpressions of the RK4 stages and their Jacobians are computed once
+    return ca.Function("rom_lin", [x, u, p, dt], [xn, A, B], {"cse": True})
 
 
 class NativeRti:

@@ -93,9 +93,24 @@ class Ocp:
         self.Qw[-1] *= w.terminal_scale
         self.Rw = np.tile(self.R, (self.N, 1))
         self.yaw_index = L.eul.start + 2
+        self._bounds_cache = None
+        self._uref_cache = None
+        self._xref0 = np.zeros((self.N + 1, self.nx))
+        self._xref0[:, L.phi] = config.posture_ref_rad
+        if L.full:
+            self._xref0[:, L.psi] = config.posture_ref_rad
 
     # ---- per-tick data -------------------------------------------------------------------
     def input_bounds(self, eta=None) -> tuple[np.ndarray, np.ndarray]:
+        """(lbu, ubu), read-only; the last answer is reused while eta repeats (per-tick cost)."""
+        key = None if eta is None else np.asarray(eta, dtype=float).tobytes()
+        if self._bounds_cache is None or self._bounds_cache[0] != key:
+            lb, ub = self._input_bounds(eta)
+            lb.flags.writeable = ub.flags.writeable = False
+            self._bounds_cache = (key, lb, ub)
+        return self._bounds_cache[1], self._bounds_cache[2]
+
+    def _input_bounds(self, eta) -> tuple[np.ndarray, np.ndarray]:
         cfg, L, lim = self.cfg, self.L, self.cfg.limits
         lb, ub = np.zeros(self.nu), np.zeros(self.nu)
         tmax = np.full(N_ROTORS, lim.thrust_max_N)
@@ -121,29 +136,31 @@ class Ocp:
 
     def reference(self, x0: np.ndarray, href: HorizonReference, ubu: np.ndarray):
         """(Xref [N+1, nx], Uref [N, nu], Qw [N+1, nx]) for this tick."""
-        L, cfg = self.L, self.cfg
-        n = self.N + 1
-        X = np.zeros((n, self.nx))
-        p, v = href.p_N, href.v_N
-        X[:, L.p], X[:, L.v] = p, v
-        X[:, L.phi] = cfg.posture_ref_rad
-        if L.full:
-            X[:, L.psi] = cfg.posture_ref_rad
+        L = self.L
+        X = self._xref0.copy()  # joint angles at the posture reference
+        X[:, L.p], X[:, L.v] = href.p_N, href.v_N
         Qw = self.Qw
         yaw = href.yaw
         free = ~np.isfinite(yaw)
         yaw0 = x0[self.yaw_index]
         # unwrap each reference yaw to within pi of the current yaw (no 2 pi detours)
-        X[:, self.yaw_index] = np.where(free, yaw0, yaw0 + np.mod(np.nan_to_num(yaw) - yaw0 + np.pi,
-                                                                    2 * np.pi) - np.pi)
-        if free.any() and Qw[0, self.yaw_index] != 0.0:
-            Qw = Qw.copy()
-            Qw[free, self.yaw_index] = 0.0
-        U = np.zeros((self.N, self.nu))
+        if free.any():
+            X[:, self.yaw_index] = np.where(free, yaw0, yaw0 + np.mod(np.nan_to_num(yaw) - yaw0 + np.pi,
+                                                                        2 * np.pi) - np.pi)
+            if Qw[0, self.yaw_index] != 0.0:
+                Qw = Qw.copy()
+                Qw[free, self.yaw_index] = 0.0
+        else:
+            X[:, self.yaw_index] = yaw0 + np.mod(yaw - yaw0 + np.pi, 2 * np.pi) - np.pi
         live = ubu[L.T] > 0.0
-        share = self.hover_N * N_ROTORS / max(int(live.sum()), 1)
-        U[:, L.T] = np.where(live, share, 0.0)
-        return X, U, Qw
+        key = live.tobytes()
+        if self._uref_cache is None or self._uref_cache[0] != key:  # read-only, reused
+            U = np.zeros((self.N, self.nu))
+            share = self.hover_N * N_ROTORS / max(int(live.sum()), 1)
+            U[:, L.T] = np.where(live, share, 0.0)
+            U.flags.writeable = False
+            self._uref_cache = (key, U)
+        return X, self._uref_cache[1], Qw
 
     def hover_inputs(self) -> np.ndarray:
         u = np.zeros(self.nu)

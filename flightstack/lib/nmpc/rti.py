@@ -7,6 +7,7 @@ so it is there for comparison, not the default."""
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -70,7 +71,9 @@ class RtiSolver:
         be.opt[4], be.opt[5] = cfg.prox_x, cfg.prox_u
         self._warm = False
         self.guarded_count = 0
-        self._shift_cache: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._shift_cache: dict[float, tuple[np.ndarray, ...]] = {}
+        # the iterate before this tick's QP, for a guarded re-solve (allocated once)
+        self._saved = tuple(np.empty_like(a) for a in (be.X, be.U, be.act_u, be.act_c))
 
     def reset(self) -> None:
         self._warm = False
@@ -98,15 +101,16 @@ class RtiSolver:
                 j = np.clip(np.searchsorted(t, ts, side="right"), 1, len(t) - 1)
                 w = (ts - t[j - 1]) / (t[j] - t[j - 1])
                 ju = np.minimum(j[:-1] - 1, len(t) - 2)
-                self._shift_cache[key] = (j, w, ju)
-            j, w, ju = self._shift_cache[key]
+                self._shift_cache[key] = (j - 1, j, w[:, None], ju, np.minimum(j[1:] - 1, len(t) - 2))
+            jm, j, w, ju, jc = self._shift_cache[key]
             X = be.X
-            be.X[:] = X[j - 1] + w[:, None] * (X[j] - X[j - 1])
+            X0 = X[jm]
+            be.X[:] = X0 + w * (X[j] - X0)
             be.U[:] = be.U[ju]
             be.act_u[:] = be.act_u[ju]
-            be.act_c[:] = be.act_c[np.minimum(j[1:] - 1, len(t) - 2)]
+            be.act_c[:] = be.act_c[jc]
         yi = self.ocp.yaw_index
-        turns = np.round((yaw0 - be.X[0, yi]) / (2 * np.pi))
+        turns = round((yaw0 - float(be.X[0, yi])) / (2 * math.pi))
         if turns:
             be.X[:, yi] += 2 * np.pi * turns
 
@@ -116,7 +120,9 @@ class RtiSolver:
         with 10x the proximal weights (a Levenberg-Marquardt trust region), up to 3 times."""
         cfg = self.ocp.cfg
         eul = self.ocp.L.eul
-        saved = (be.X.copy(), be.U.copy(), be.act_u.copy(), be.act_c.copy())
+        saved = self._saved
+        for dst, src in zip(saved, (be.X, be.U, be.act_u, be.act_c)):
+            np.copyto(dst, src)
         px, pu = be.opt[4], be.opt[5]
         status = be.solve()
         try:
