@@ -39,7 +39,11 @@ def run(duration_s: float = 1.2, t_fault_s: float = 0.2) -> dict:
     for c in (rti, ipopt20, thesis):
         closed_loop(c, duration_s=0.02, rotor=None, rate_hz=100.0)
         c.reset()
+    rti_infos: list = []
+    rti_solve = rti.solver.solve
+    rti.solver.solve = _recording(rti_solve, rti_infos)
     fl = closed_loop(rti, t_fault_s=t_fault_s, duration_s=duration_s, shadows=(ipopt20, thesis), shadow_every=10)
+    rti.solver.solve = rti_solve
     # The flight is deterministic: replay it twice more and keep each tick's fastest solve,
     # so a preemption by another process on the shared cores does not pose as solve time.
     replays = [fl.solve_ms]
@@ -52,16 +56,23 @@ def run(duration_s: float = 1.2, t_fault_s: float = 0.2) -> dict:
                     "articulation; fault info = effectiveness; true state",
         "rti_n20": {**_stats(best), "single_pass": _stats(fl.solve_ms), "backend": rti.solver.backend,
                     "rate_hz": 100, "iterations_max": int(max(p.iterations for p in fl.plans)),
-                    "status_counts": _status_counts(fl), "errors": errors(fl, t_fault_s)},
+                    "status_counts": _status_counts(fl), "errors": errors(fl, t_fault_s),
+                    "breakdown_median_ms": _rti_breakdown(rti_infos, fl.solve_ms)},
         "ipopt_n20": _stats(fl.shadow_ms[0]),
         "thesis_ipopt_n5": _stats(fl.shadow_ms[1]),
     }
     # each controller flying the scenario itself
     for name, ctrl, rate in (("ipopt_n20", ipopt20, 10.0), ("thesis_ipopt_n5", thesis, 10.0)):
         ctrl.reset()
+        infos: list = []
+        solve = ctrl.solver.solve
+        ctrl.solver.solve = _recording(solve, infos)
         f2 = closed_loop(ctrl, t_fault_s=t_fault_s, duration_s=duration_s, rate_hz=rate)
+        ctrl.solver.solve = solve
         out[name]["errors"] = errors(f2, t_fault_s)
         out[name]["rate_hz"] = rate
+        out[name]["profile"] = _ipopt_profile(infos)
+    out["thesis_ipopt_n5"]["finding"] = IPOPT_FINDING
     # the same RTI with OSQP as its QP solver (the fixed-sparsity-pattern alternative)
     osqp_rti = NmpcController(md, nmpc_config.fault_tolerant("full"), backend="osqp")
     closed_loop(osqp_rti, duration_s=0.02, rotor=None)
@@ -86,10 +97,51 @@ def run(duration_s: float = 1.2, t_fault_s: float = 0.2) -> dict:
     med = out["rti_n20"]["single_pass"]["median_ms"]
     out["speedup_vs_thesis"] = out["thesis_ipopt_n5"]["median_ms"] / med
     out["speedup_vs_ipopt_n20"] = out["ipopt_n20"]["median_ms"] / med
-    out["goals"] = {"rti_median_le_2ms": out["rti_n20"]["median_ms"] <= 2.0,
-                    "rti_p99_le_5ms": out["rti_n20"]["p99_ms"] <= 5.0,
+    out["goals"] = {"rti_median_le_1ms": out["rti_n20"]["median_ms"] <= 1.0,
+                    "rti_p99_le_2ms": out["rti_n20"]["p99_ms"] <= 2.0,
                     "ge_40x_thesis": out["speedup_vs_thesis"] >= 40.0,
                     "ge_100x_ipopt_n20": out["speedup_vs_ipopt_n20"] >= 100.0}
+    return out
+
+
+IPOPT_FINDING = (
+    "IPOPT's time is the exact Hessian of the Lagrangian (about 60 %: 1.24 M SX instructions per "
+    "evaluation for N = 5, 249 k per RK4 stage, against 4.1 k for the RK4 step itself), then the "
+    "constraint Jacobian (about 15 %) and IPOPT + MUMPS (about 20 %), over 13-23 iterations. "
+    "Compiling the NLP's functions does not help: their C is 38 MB of straight-line code "
+    "(gcc -O0: 85 s CPU; -O1: see ipopt.py), bound by instruction fetch, and at -O0 the Hessian "
+    "was only 15 % faster than CasADi's SX machine. The MX graph is 2.6x slower, one RK4 step "
+    "per interval is already the minimum, MUMPS is the only linear solver in this build. The "
+    "cost is the ROM: posture-dependent centre of mass and inertia make its second derivatives "
+    "expensive; a lighter model of the same state and input size is not this formulation.")
+
+
+def _rti_breakdown(results, tick_ms) -> dict:
+    """Where a tick goes (single pass, CPU ms): linearisation and QP (timed inside the C
+    solver), and the rest of the tick (Python around it: reference, bounds, shift, plan)."""
+    lin = np.array([1e3 * r.info["lin_s"] for r in results])
+    qp = np.array([1e3 * r.info["qp_s"] for r in results])
+    return {"linearisation": float(np.median(lin)), "qp": float(np.median(qp)),
+            "qp_iterations": float(np.median([r.iterations for r in results])),
+            "python": float(np.median(np.asarray(tick_ms) - lin - qp))}
+
+
+def _recording(solve, sink: list):
+    def rec(*args):
+        res = solve(*args)
+        sink.append(res)
+        return res
+    return rec
+
+
+def _ipopt_profile(results) -> dict:
+    """Median per solve: iterations and CPU ms per phase (IPOPT's own timers)."""
+    t = [r.info.get("t_proc_s", {}) for r in results]
+    keys = sorted({k for d in t for k in d})
+    out = {f"{k}_ms": float(np.median([1e3 * d.get(k, 0.0) for d in t])) for k in keys}
+    out["iterations_median"] = float(np.median([r.iterations for r in results]))
+    if out.get("total_ms"):
+        out["hessian_share"] = out.get("hess_l_ms", 0.0) / out["total_ms"]
     return out
 
 

@@ -140,6 +140,10 @@ class IpoptSolver:
             self.reset()
             status = FAILED
         X, U, _ = self._unpack(w)
+        # where IPOPT's time went (CPU seconds): the Hessian, the constraint Jacobian, the rest
+        # (IPOPT itself and MUMPS)
+        phases = {k[7:]: float(v) for k, v in stats.items() if k.startswith("t_proc_nlp_")}
+        phases["total"] = float(stats.get("t_proc_total", 0.0))
         return SolveResult(X.copy(), U.copy(), status, int(stats.get("iter_count", 0)),
                            float(sol["f"]), time.perf_counter() - t0,
-                           {"return_status": stats.get("return_status", "")})
+                           {"return_status": stats.get("return_status", ""), "t_proc_s": phases})
