@@ -127,7 +127,9 @@ class IpoptSolver:
         args = dict(x0=self._w0, p=p, lbx=lbw, ubx=ubw, lbg=self._lbg, ubg=self._ubg)
         if self._lam_g is not None:
             args["lam_g0"] = self._lam_g
+        c0 = time.thread_time()
         sol = self._solver(**args)
+        cpu_s = time.thread_time() - c0
         stats = self._solver.stats()
         w = np.asarray(sol["x"]).ravel()
         ok = stats.get("success", False)
@@ -142,8 +144,8 @@ class IpoptSolver:
         X, U, _ = self._unpack(w)
         # where IPOPT's time went (CPU seconds): the Hessian, the constraint Jacobian, the rest
         # (IPOPT itself and MUMPS)
-        phases = {k[7:]: float(v) for k, v in stats.items() if k.startswith("t_proc_nlp_")}
-        phases["total"] = float(stats.get("t_proc_total", 0.0))
+        phases = {k[11:]: float(v) for k, v in stats.items() if k.startswith("t_proc_nlp_") and v}
+        phases["total"] = cpu_s
         return SolveResult(X.copy(), U.copy(), status, int(stats.get("iter_count", 0)),
                            float(sol["f"]), time.perf_counter() - t0,
                            {"return_status": stats.get("return_status", ""), "t_proc_s": phases})

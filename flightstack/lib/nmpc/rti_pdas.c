@@ -80,10 +80,12 @@ void *rti_create(const int *idxbx, const double *C) {
     return h;
 }
 
-/* opt[0..5]: max PDAS iterations, Huu regularisation, input hysteresis (fraction of the
+/* opt[0..7]: max PDAS iterations, Huu regularisation, input hysteresis (fraction of the
  *   range), soft-constraint hysteresis (constraint units), proximal weights on the step in
  *   x and in u (Levenberg-Marquardt: they damp the SQP step, not its fixed point),
- *   iterations in which violated-soft-constraint penalties may still be released
+ *   iterations in which violated-soft-constraint penalties may still be released, and
+ *   nonzero for a full Riccati pass in every iteration (default: restart at the latest
+ *   stage whose active set changed)
  * info[0..9] (out): status (0 converged, 1 iteration cap, 2 factorisation failure,
  *   3 non-finite), iterations, cost, lin time s, qp time s, max defect, max soft violation,
  *   active-set changes in the last iteration, active inputs, lin failures. */
@@ -416,6 +418,7 @@ int rti_solve(rti_t *h) {
         if (riccati(h, from)) { status = 2; break; }
         forward(h);
         changes = update_sets(h, &n_active, it <= (int)h->opt[6], &from);
+        if (h->opt[7] != 0.0) from = NN; /* full passes (the restart's reference in tests) */
         if (changes == 0) { status = 0; break; }
     }
     if (it > max_iter) it = max_iter;
