@@ -109,7 +109,7 @@ IPOPT_FINDING = (
     "evaluation for N = 5, 249 k per RK4 stage, against 4.1 k for the RK4 step itself), then the "
     "constraint Jacobian (about 15 %) and IPOPT + MUMPS (about 20 %), over 13-23 iterations. "
     "Compiling the NLP's functions does not help: their C is 38 MB of straight-line code "
-    "(gcc -O0: 85 s CPU; -O1: see ipopt.py), bound by instruction fetch, and at -O0 the Hessian "
+    "(gcc -O0: 85 s CPU; -O1 unfinished after 6 min CPU and 5 GB), bound by instruction fetch, and at -O0 the Hessian "
     "was only 15 % faster than CasADi's SX machine. The MX graph is 2.6x slower, one RK4 step "
     "per interval is already the minimum, MUMPS is the only linear solver in this build. The "
     "cost is the ROM: posture-dependent centre of mass and inertia make its second derivatives "

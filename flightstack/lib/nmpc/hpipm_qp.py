@@ -110,7 +110,7 @@ class HpipmRti:
         return xn, A, B
 
     def solve(self) -> int:
-        nx, nu, N, nc = self.nx, self.nu, self.N, self.nc
+        nx, N, nc = self.nx, self.N, self.nc
         t0 = time.thread_time()
         xn, A, B = self._linearise()
         defect = float(np.max(np.abs(xn - self.X[1:])))

@@ -13,10 +13,18 @@ from flightstack.lib.nmpc.ocp import Ocp
 from flightstack.lib.nmpc.rti import FAILED, MAX_ITER, OK, SolveResult
 
 # The fastest set-up measured for the thesis formulation: the SX graph (expand; the MX graph is
-# 2.6x slower) and the adaptive barrier update (15.5 instead of 17 iterations, -9 %). The exact
-# Hessian is 70 % of the time (about 10 ms per evaluation in CasADi's SX machine); compiling it
-# (jit) did not finish in 20 min, and warm-starting the barrier (warm_start_init_point) saved
-# nothing.
+# 2.6x slower) and the adaptive barrier update (15.5 instead of 17 iterations, -9 %). Where the
+# time goes (N = 5, per solve; `m4 bench nmpc` reports it each run): the exact Hessian of the
+# Lagrangian about 60 % (1.24 M SX instructions per evaluation, 249 k per RK4 interval against
+# 4.1 k for the RK4 step itself: the ROM's posture-dependent centre of mass and inertia are
+# costly to differentiate twice), the constraint Jacobian about 15 %, IPOPT + MUMPS (the only
+# linear solver in this build) the rest. One RK4 step per interval is already the minimum.
+# Compiled code does not help: the NLP's functions are 38 MB of straight-line C; gcc -O0
+# builds them in 85 s of CPU and the Hessian then runs only 15 % faster than in CasADi's SX
+# machine (code that size is bound by instruction fetch, not by the machine's dispatch);
+# -O1 had not finished after 6 min of CPU and 5 GB of memory (the jit option: 20 min). Warm-starting
+# the barrier (warm_start_init_point) saved nothing. A faster "same-size" re-implementation
+# needs a lighter model, which is not this formulation.
 IPOPT_OPTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 200,
               "expand": True, "ipopt.mu_strategy": "adaptive"}
 

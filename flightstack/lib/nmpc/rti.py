@@ -101,7 +101,7 @@ class RtiSolver:
                 j = np.clip(np.searchsorted(t, ts, side="right"), 1, len(t) - 1)
                 w = (ts - t[j - 1]) / (t[j] - t[j - 1])
                 ju = np.minimum(j[:-1] - 1, len(t) - 2)
-                self._shift_cache[key] = (j - 1, j, w[:, None], ju, np.minimum(j[1:] - 1, len(t) - 2))
+                self._shift_cache[key] = (j - 1, j, w[:, None], ju, np.clip(j[1:] - 2, 0, len(t) - 2))
             jm, j, w, ju, jc = self._shift_cache[key]
             X = be.X
             X0 = X[jm]
