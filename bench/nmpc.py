@@ -91,7 +91,7 @@ def run(duration_s: float = 1.2, t_fault_s: float = 0.2) -> dict:
     out["fault_information"] = fault
     out["qp_pdas_vs_hpipm"] = qp_comparison(t_fault_s, duration_s)
     # PDAS run to the exact QP solution (soft-constraint penalties may be released in every
-    # iteration, up to 50): what the agreement is when neither solver stops early
+    # iteration, up to 50, no hysteresis): the agreement when neither solver stops early
     out["qp_pdas_exact_vs_hpipm"] = qp_comparison(t_fault_s, duration_s, exact=True, fly_hpipm=False)
     # speed-ups from single-pass medians on both sides (the baselines are timed once)
     med = out["rti_n20"]["single_pass"]["median_ms"]
@@ -154,10 +154,11 @@ def qp_comparison(t_fault_s: float, duration_s: float, exact: bool = False, fly_
     linearisation point, bounds, soft constraints, proximal terms) and solves it too. Times
     are this thread's CPU time per QP: `solve` includes the linearisation (in C for PDAS, one
     compiled CasADi call for HPIPM), `qp` the QP alone. Then the RTI flies the scenario with
-    HPIPM as its QP solver (its own closed loop). The default PDAS may release a soft-constraint
-    penalty only in its first 3 iterations (then the set only grows, so it stops early, at a
-    nearby point); exact=True lets it release always (up to 50 iterations): the exact QP
-    solution, which HPIPM must match to its tolerance."""
+    HPIPM as its QP solver (its own closed loop). The default PDAS penalises a soft limit once
+    violated by 1e-4 rad, releases it once inside by 5e-5 rad, and only in its first 3
+    iterations (then the set only grows): it stops early, at a nearby point. exact=True
+    releases always (up to 50 iterations) with no margins: the exact QP solution, which
+    HPIPM must match to its tolerance."""
     from flightstack.lib.nmpc.hpipm_qp import HpipmRti
 
     md, cfg = NOMINAL, nmpc_config.fault_tolerant("full")
@@ -189,6 +190,7 @@ def qp_comparison(t_fault_s: float, duration_s: float, exact: bool = False, fly_
 
     if exact:
         be.opt[0] = be.opt[6] = 50
+        be.opt[3] = be.opt[8] = 1e-9  # no soft-limit hysteresis
     be.solve = both
     closed_loop(rti, t_fault_s=t_fault_s, duration_s=duration_s)
     be.solve = pdas_solve

@@ -42,7 +42,7 @@ class OsqpRti:
         self.lbu, self.ubu = z((N, nu)), z((N, nu))
         self.lc, self.uc, self.Zc = z((N, ncm)), z((N, ncm)), z(ncm)
         self.act_u, self.act_c = z((N, nu)), z((N, ncm))  # unused (OSQP keeps its own duals)
-        self.opt = np.zeros(8)  # native solver options; OSQP reads the proximal weights 4, 5
+        self.opt = np.zeros(9)  # native solver options; OSQP reads the proximal weights 4, 5
         self.info = z(len(INFO))
         sel = np.zeros((nc, nx))
         for j, i in enumerate(ocp.idxbx):

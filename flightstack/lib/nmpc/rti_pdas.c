@@ -80,12 +80,12 @@ void *rti_create(const int *idxbx, const double *C) {
     return h;
 }
 
-/* opt[0..7]: max PDAS iterations, Huu regularisation, input hysteresis (fraction of the
- *   range), soft-constraint hysteresis (constraint units), proximal weights on the step in
+/* opt[0..8]: max PDAS iterations, Huu regularisation, input hysteresis (fraction of the
+ *   range), soft-constraint margin to penalise (constraint units), proximal weights on the step in
  *   x and in u (Levenberg-Marquardt: they damp the SQP step, not its fixed point),
  *   iterations in which violated-soft-constraint penalties may still be released, and
  *   nonzero for a full Riccati pass in every iteration (default: restart at the latest
- *   stage whose active set changed)
+ *   stage whose active set changed), soft-constraint margin to release (constraint units)
  * info[0..9] (out): status (0 converged, 1 iteration cap, 2 factorisation failure,
  *   3 non-finite), iterations, cost, lin time s, qp time s, max defect, max soft violation,
  *   active-set changes in the last iteration, active inputs, lin failures. */
@@ -333,7 +333,7 @@ static void forward(rti_t *h) {
 static int update_sets(rti_t *h, int *n_active, int release, int *last) {
     int changes = 0, na = 0;
     *last = -1;
-    const double tol_u = h->opt[2], tol_c = h->opt[3];
+    const double tol_u = h->opt[2], tol_c = h->opt[3], tol_r = h->opt[8];
     for (int k = 0; k < NN; k++) {
         double lam[NX];
         const double *xn = h->Xn[k + 1];
@@ -367,13 +367,13 @@ static int update_sets(rti_t *h, int *n_active, int release, int *last) {
         double *act = h->act_c + (size_t)(k - 1) * NCM;
         const double *lc = h->lc + (size_t)(k - 1) * NCM, *uc = h->uc + (size_t)(k - 1) * NCM;
         for (int j = 0; j < NC; j++) {
-            /* penalise once violated by tol_c; release once inside by tol_c, but only in the
+            /* penalise once violated by tol_c; release once inside by tol_r, but only in the
              * first `release_iters` iterations (later the set only grows: the iteration
              * terminates, at worst with a penalty that pulls an inside point to its bound) */
             double v = cval(h, j, h->Xn[k]);
             double na_ = 0.0;
-            if (v > uc[j] + (act[j] > 0 ? -tol_c : tol_c)) na_ = 1.0;
-            else if (v < lc[j] - (act[j] < 0 ? -tol_c : tol_c)) na_ = -1.0;
+            if (v > uc[j] + (act[j] > 0 ? -tol_r : tol_c)) na_ = 1.0;
+            else if (v < lc[j] - (act[j] < 0 ? -tol_r : tol_c)) na_ = -1.0;
             if (na_ == 0.0 && act[j] != 0.0 && !release) na_ = act[j];
             if (na_ != act[j]) { changes++; if (k > *last) *last = k; } /* node k: stage k's cost */
             act[j] = na_;

@@ -55,6 +55,7 @@ def test_pdas_qp_solution_matches_osqp(ctrl):
     saved = qp.opt.copy()
     try:
         qp.opt[0], qp.opt[4], qp.opt[5], qp.opt[6] = 50, 0.0, 0.0, 50  # exact: no damping
+        qp.opt[3] = qp.opt[8] = 1e-9  # and no soft-limit hysteresis
         assert qp.solve() == 0
         info = qp.info_dict()
     finally:

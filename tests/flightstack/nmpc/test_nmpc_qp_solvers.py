@@ -34,6 +34,7 @@ def ctrl():
 def _exact(qp):
     saved = qp.opt.copy()
     qp.opt[0] = qp.opt[6] = 50  # release soft penalties in every iteration: the exact QP solution
+    qp.opt[3] = qp.opt[8] = 1e-9  # and no soft-limit hysteresis
     return saved
 
 
