@@ -133,7 +133,10 @@ def compiled_function(f: ca.Function, key: str, cc: str | None = None) -> tuple[
     def write(tmpdir: Path) -> None:
         generate([f], name, tmpdir)
 
-    lib = build_shared(f"{key}:{name}", name, write, [(f"{name}.c", GENERATED_CFLAGS)], cc=cc)
+    # keyed on the function itself too: the same name with other contents (its generator
+    # changed) must not load a stale library
+    body = hashlib.sha256(f.serialize().encode()).hexdigest()[:16]
+    lib = build_shared(f"{key}:{name}:{body}", name, write, [(f"{name}.c", GENERATED_CFLAGS)], cc=cc)
     if lib is None:
         return f, False
     return ca.external(name, str(lib)), True
