@@ -1,10 +1,13 @@
 """Real-time iteration (RTI) SQP: one Gauss-Newton QP per tick around the shifted previous
 solution (Diehl's RTI). The QP is solved by the compiled Riccati/active-set solver
 (native.py, rti_pdas.c); without a C compiler by OSQP on a fixed sparsity pattern with the
-derivatives in CasADi's virtual machine (osqp_qp.py)."""
+derivatives in CasADi's virtual machine (osqp_qp.py). backend="hpipm" solves the same QP with
+HPIPM's interior-point method (hpipm_qp.py): measured 20-30x slower here (`m4 bench nmpc`),
+so it is there for comparison, not the default."""
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -16,7 +19,7 @@ from flightstack.lib.nmpc.ocp import Ocp
 log = logging.getLogger(__name__)
 
 OK, MAX_ITER, FAILED = 0, 1, 2
-BACKENDS = ("auto", "native", "osqp")
+BACKENDS = ("auto", "native", "osqp", "hpipm")
 
 
 @dataclass
@@ -50,6 +53,10 @@ class RtiSolver:
                 if backend == "native":
                     raise
                 log.warning("native RTI unavailable (%s): using OSQP", e)
+        if backend == "hpipm":
+            from flightstack.lib.nmpc.hpipm_qp import HpipmRti
+            self._impl = HpipmRti(ocp, self.key, cc=cc)
+            self.backend = self._impl.backend
         if self._impl is None:
             from flightstack.lib.nmpc.osqp_qp import OsqpRti
             self._impl = OsqpRti(ocp, self.key, cc=cc)
@@ -64,7 +71,9 @@ class RtiSolver:
         be.opt[4], be.opt[5] = cfg.prox_x, cfg.prox_u
         self._warm = False
         self.guarded_count = 0
-        self._shift_cache: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._shift_cache: dict[float, tuple[np.ndarray, ...]] = {}
+        # the iterate before this tick's QP, for a guarded re-solve (allocated once)
+        self._saved = tuple(np.empty_like(a) for a in (be.X, be.U, be.act_u, be.act_c))
 
     def reset(self) -> None:
         self._warm = False
@@ -92,15 +101,16 @@ class RtiSolver:
                 j = np.clip(np.searchsorted(t, ts, side="right"), 1, len(t) - 1)
                 w = (ts - t[j - 1]) / (t[j] - t[j - 1])
                 ju = np.minimum(j[:-1] - 1, len(t) - 2)
-                self._shift_cache[key] = (j, w, ju)
-            j, w, ju = self._shift_cache[key]
+                self._shift_cache[key] = (j - 1, j, w[:, None], ju, np.clip(j[1:] - 2, 0, len(t) - 2))
+            jm, j, w, ju, jc = self._shift_cache[key]
             X = be.X
-            be.X[:] = X[j - 1] + w[:, None] * (X[j] - X[j - 1])
+            X0 = X[jm]
+            be.X[:] = X0 + w * (X[j] - X0)
             be.U[:] = be.U[ju]
             be.act_u[:] = be.act_u[ju]
-            be.act_c[:] = be.act_c[np.minimum(j[1:] - 1, len(t) - 2)]
+            be.act_c[:] = be.act_c[jc]
         yi = self.ocp.yaw_index
-        turns = np.round((yaw0 - be.X[0, yi]) / (2 * np.pi))
+        turns = round((yaw0 - float(be.X[0, yi])) / (2 * math.pi))
         if turns:
             be.X[:, yi] += 2 * np.pi * turns
 
@@ -110,7 +120,9 @@ class RtiSolver:
         with 10x the proximal weights (a Levenberg-Marquardt trust region), up to 3 times."""
         cfg = self.ocp.cfg
         eul = self.ocp.L.eul
-        saved = (be.X.copy(), be.U.copy(), be.act_u.copy(), be.act_c.copy())
+        saved = self._saved
+        for dst, src in zip(saved, (be.X, be.U, be.act_u, be.act_c)):
+            np.copyto(dst, src)
         px, pu = be.opt[4], be.opt[5]
         status = be.solve()
         try:

@@ -61,7 +61,7 @@ typedef struct {
 
 static double now_s(void) {
     struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t); /* this thread's CPU time: preemption does not count */
     return t.tv_sec + 1e-9 * t.tv_nsec;
 }
 
@@ -80,10 +80,12 @@ void *rti_create(const int *idxbx, const double *C) {
     return h;
 }
 
-/* opt[0..5]: max PDAS iterations, Huu regularisation, input hysteresis (fraction of the
- *   range), soft-constraint hysteresis (constraint units), proximal weights on the step in
+/* opt[0..8]: max PDAS iterations, Huu regularisation, input hysteresis (fraction of the
+ *   range), soft-constraint margin to penalise (constraint units), proximal weights on the step in
  *   x and in u (Levenberg-Marquardt: they damp the SQP step, not its fixed point),
- *   iterations in which violated-soft-constraint penalties may still be released
+ *   iterations in which violated-soft-constraint penalties may still be released, and
+ *   nonzero for a full Riccati pass in every iteration (default: restart at the latest
+ *   stage whose active set changed), soft-constraint margin to release (constraint units)
  * info[0..9] (out): status (0 converged, 1 iteration cap, 2 factorisation failure,
  *   3 non-finite), iterations, cost, lin time s, qp time s, max defect, max soft violation,
  *   active-set changes in the last iteration, active inputs, lin failures. */
@@ -146,14 +148,19 @@ static void stage_state_cost(const rti_t *h, int k, double *M, int ld, int off, 
     }
 }
 
-/* Backward Riccati recursion for the current active sets. Returns 0, or 2 on failure.
+/* Backward Riccati recursion for the current active sets, from stage `from` down (stages
+ * above it saw no active-set change since the last pass: their factors still hold, since a
+ * stage depends only on the sets at and after it). Returns 0, or 2 on failure.
  * Only lower triangles of the symmetric H are formed; P_k is kept full (symmetric). */
-static int riccati(rti_t *h) {
+static int riccati(rti_t *h, int from) {
     const double reg = h->opt[1];
-    memset(h->Pm[NN], 0, sizeof(h->Pm[NN]));
-    memset(h->pv[NN], 0, sizeof(h->pv[NN]));
-    stage_state_cost(h, NN, &h->Pm[NN][0][0], NX, 0, h->pv[NN]);
-    for (int k = NN - 1; k >= 0; k--) {
+    if (from >= NN) {
+        memset(h->Pm[NN], 0, sizeof(h->Pm[NN]));
+        memset(h->pv[NN], 0, sizeof(h->pv[NN]));
+        stage_state_cost(h, NN, &h->Pm[NN][0][0], NX, 0, h->pv[NN]);
+        from = NN - 1;
+    }
+    for (int k = from; k >= 0; k--) {
         double (*Pn)[NX] = h->Pm[k + 1];
         const double *pn = h->pv[k + 1];
         const double *act = h->act_u + (size_t)k * NU;
@@ -321,10 +328,12 @@ static void forward(rti_t *h) {
     }
 }
 
-/* New active sets from the primal iterate and the bound multipliers; returns #changes. */
-static int update_sets(rti_t *h, int *n_active, int release) {
+/* New active sets from the primal iterate and the bound multipliers; returns #changes and
+ * in *last the latest stage whose sets changed (-1: none). */
+static int update_sets(rti_t *h, int *n_active, int release, int *last) {
     int changes = 0, na = 0;
-    const double tol_u = h->opt[2], tol_c = h->opt[3];
+    *last = -1;
+    const double tol_u = h->opt[2], tol_c = h->opt[3], tol_r = h->opt[8];
     for (int k = 0; k < NN; k++) {
         double lam[NX];
         const double *xn = h->Xn[k + 1];
@@ -349,7 +358,7 @@ static int update_sets(rti_t *h, int *n_active, int release) {
             if (lbu[i] >= ubu[i]) na_ = -1.0; /* pinned input */
             else if (t > ubu[i] + (act[i] > 0 ? -e : e)) na_ = 1.0;
             else if (t < lbu[i] - (act[i] < 0 ? -e : e)) na_ = -1.0;
-            if (na_ != act[i]) changes++;
+            if (na_ != act[i]) { changes++; if (k > *last) *last = k; }
             act[i] = na_;
             if (na_ != 0.0) na++;
         }
@@ -358,15 +367,15 @@ static int update_sets(rti_t *h, int *n_active, int release) {
         double *act = h->act_c + (size_t)(k - 1) * NCM;
         const double *lc = h->lc + (size_t)(k - 1) * NCM, *uc = h->uc + (size_t)(k - 1) * NCM;
         for (int j = 0; j < NC; j++) {
-            /* penalise once violated by tol_c; release once inside by tol_c, but only in the
+            /* penalise once violated by tol_c; release once inside by tol_r, but only in the
              * first `release_iters` iterations (later the set only grows: the iteration
              * terminates, at worst with a penalty that pulls an inside point to its bound) */
             double v = cval(h, j, h->Xn[k]);
             double na_ = 0.0;
-            if (v > uc[j] + (act[j] > 0 ? -tol_c : tol_c)) na_ = 1.0;
-            else if (v < lc[j] - (act[j] < 0 ? -tol_c : tol_c)) na_ = -1.0;
+            if (v > uc[j] + (act[j] > 0 ? -tol_r : tol_c)) na_ = 1.0;
+            else if (v < lc[j] - (act[j] < 0 ? -tol_r : tol_c)) na_ = -1.0;
             if (na_ == 0.0 && act[j] != 0.0 && !release) na_ = act[j];
-            if (na_ != act[j]) changes++;
+            if (na_ != act[j]) { changes++; if (k > *last) *last = k; } /* node k: stage k's cost */
             act[j] = na_;
         }
     }
@@ -404,10 +413,12 @@ int rti_solve(rti_t *h) {
     double t1 = now_s();
     int max_iter = (int)h->opt[0], status = 1, it = 0, changes = 0, n_active = 0;
     if (max_iter < 1) max_iter = 1;
+    int from = NN;
     for (it = 1; it <= max_iter; it++) {
-        if (riccati(h)) { status = 2; break; }
+        if (riccati(h, from)) { status = 2; break; }
         forward(h);
-        changes = update_sets(h, &n_active, it <= (int)h->opt[6]);
+        changes = update_sets(h, &n_active, it <= (int)h->opt[6], &from);
+        if (h->opt[7] != 0.0) from = NN; /* full passes (the restart's reference in tests) */
         if (changes == 0) { status = 0; break; }
     }
     if (it > max_iter) it = max_iter;
