@@ -79,7 +79,7 @@ class Mixer:
         self._last_T = np.zeros(N_ROTORS)
         self._unallocated_tau = np.zeros(3)
         self._eta_key = None
-        self._eta_cached = None
+        self._eta_cached: tuple | None = None
         self._plan_terms: tuple | None = None  # (plan, its checked and clamped terms)
 
     def configure(self, config: MixerConfig) -> None:
@@ -95,36 +95,42 @@ class Mixer:
 
     def allocation_effectiveness(self, failure: FailureDetectorStatus | None) -> tuple[np.ndarray, np.ndarray]:
         """(eta_alloc, stopped) from the failure detector's view and CA_FAILURE_MODE."""
+        view = self._eta_view(failure)
+        return view[0].copy(), view[1].copy()
+
+    def _eta_view(self, failure: FailureDetectorStatus | None) -> tuple:
+        """(eta_alloc, stopped, removed, handled mask, eta to divide by): derived once per
+        distinct view (the detector republishes the same one most ticks)."""
         n = N_ROTORS
-        stopped = np.zeros(n, dtype=bool)  # no rotor is switched off by the flight software
-        if failure is None:
-            return np.ones(n), stopped
         c = self.config
-        key = (failure.motor_failure_mask, c.failure_mode, c.eta_min)
-        est = failure.effectiveness
-        if c.failure_mode == 2:
-            est = np.asarray(est, dtype=float)
-            key += (est.tobytes(),)
-        if key == self._eta_key:  # the detector republishes the same view most ticks
-            return self._eta_cached.copy(), stopped
+        if failure is None:
+            key = None
+        else:
+            key = (failure.motor_failure_mask, c.failure_mode, c.eta_min)
+            if c.failure_mode == 2:
+                key += (np.asarray(failure.effectiveness, dtype=float).tobytes(),)
+        if self._eta_cached is not None and key == self._eta_key:
+            return self._eta_cached
+        stopped = np.zeros(n, dtype=bool)  # no rotor is switched off by the flight software
         eta = np.ones(n)
-        if c.failure_mode == 1:
-            eta[_bits(failure.motor_failure_mask)] = 0.0
-        elif c.failure_mode == 2:
-            if est.shape == (n,) and all_finite(est):
-                eta = np.minimum(np.maximum(est, 0.0), 1.0)
-                eta[eta < c.eta_min] = 0.0
-        self._eta_key, self._eta_cached = key, eta
-        return eta.copy(), stopped
+        if failure is not None:
+            if c.failure_mode == 1:
+                eta[_bits(failure.motor_failure_mask)] = 0.0
+            elif c.failure_mode == 2:
+                est = np.asarray(failure.effectiveness, dtype=float)
+                if est.shape == (n,) and all_finite(est):
+                    eta = np.minimum(np.maximum(est, 0.0), 1.0)
+                    eta[eta < c.eta_min] = 0.0
+        off = eta <= 0.0
+        view = (eta, stopped, off & ~stopped, int((off << _BITS).sum()), np.where(off, 1.0, eta))
+        self._eta_key, self._eta_cached = key, view
+        return view
 
     def step(self, now_us: int, inp: MixerInputs) -> MixerOutputs:
         md, c = self.model, self.config
         n = N_ROTORS
         T_max = md.limits.thrust_max_N
-        eta_alloc, stopped = self.allocation_effectiveness(inp.failure)
-        removed = (eta_alloc <= 0.0) & ~stopped
-        handled = int(((eta_alloc <= 0.0) << _BITS).sum())
-        nan6 = np.full(6, np.nan)
+        eta_alloc, stopped, removed, handled, eta_div = self._eta_view(inp.failure)
         joints = self._joint_command(now_us, inp)
         if not inp.armed:
             self.rate.reset()
@@ -132,7 +138,7 @@ class Mixer:
             self._unallocated_tau = np.zeros(3)
             out = motor_outputs(np.zeros(n), T_max, False, stopped, c.pwm)
             return self._outputs(now_us, out, np.zeros(3), np.zeros(3), np.zeros(n, bool), True, handled,
-                                 joints, nan6, np.zeros(3))
+                                 joints, np.full(6, np.nan), np.zeros(3))
         plan, st = inp.plan, inp.state
         if plan is None:
             # Armed, nothing planned yet: idle (0 N), as PX4 spins at its armed minimum.
@@ -140,7 +146,7 @@ class Mixer:
             self._last_T = np.zeros(n)
             out = motor_outputs(self._last_T, T_max, True, stopped, c.pwm)
             return self._outputs(now_us, out, np.zeros(3), np.zeros(3), np.zeros(n, bool), True, handled,
-                                 joints, nan6, np.zeros(3))
+                                 joints, np.full(6, np.nan), np.zeros(3))
         w_ref = interpolate_rates(plan.t_us, plan.w_B, now_us)
         plan_ok, t_plan, _, _ = self._terms_of(plan)
         good = (st is not None and plan_ok and all_finite(st.phi, st.psi, st.w_B)
@@ -166,8 +172,8 @@ class Mixer:
         alloc = self.allocator.allocate(B_c, wrench, t_max, np.minimum(t_plan, t_max))
         if not alloc.ok:
             return self._hold(now_us, T_max, stopped, handled, joints)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            T_cmd = np.where(eta_alloc > 0.0, alloc.t / np.where(eta_alloc > 0.0, eta_alloc, 1.0), 0.0)
+        T_cmd = alloc.t / eta_div
+        T_cmd[eta_alloc <= 0.0] = 0.0
         T_cmd[removed] = c.probe_thrust_N
         T_cmd = np.minimum(np.maximum(T_cmd, 0.0), T_max)
         self._last_T = T_cmd

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 
 @dataclass(frozen=True)
@@ -29,23 +30,27 @@ class MotorOutputs:
 
 def motor_outputs(T_cmd: np.ndarray, thrust_max_N: float, armed: bool, stopped: np.ndarray | None = None,
                   pwm: PwmConfig = PwmConfig()) -> MotorOutputs:
-    # Plain floats: a handful of numbers per tick, where numpy's per-call cost dominates.
-    T = np.asarray(T_cmd, dtype=float).ravel().tolist()
-    n = len(T)
-    off = [True] * n if not armed else ([False] * n if stopped is None else
-                                        np.asarray(stopped, dtype=bool).ravel().tolist())
-    lo, hi = min(pwm.min_us, pwm.max_us), max(pwm.min_us, pwm.max_us)
-    span = pwm.max_us - pwm.min_us
-    Ts, control, pwm_us = [], [], []
-    for t, o in zip(T, off):
-        t = 0.0 if (t != t or t in (math.inf, -math.inf)) else min(max(t, 0.0), thrust_max_N)
-        if o:
-            Ts.append(0.0)
-            control.append(math.nan)
-            pwm_us.append(pwm.disarmed_us)
+    T = np.ascontiguousarray(T_cmd, dtype=float).ravel()
+    n = T.shape[0]
+    off = np.ones(n, dtype=np.bool_) if not armed else (np.zeros(n, dtype=np.bool_) if stopped is None else
+                                                         np.ascontiguousarray(stopped, dtype=np.bool_).ravel())
+    Ts, control, pwm_us = np.empty(n), np.empty(n), np.empty(n)
+    _outputs_kernel(T, float(thrust_max_N), off, float(pwm.min_us), float(pwm.max_us), float(pwm.disarmed_us),
+                    Ts, control, pwm_us)
+    return MotorOutputs(Ts, control, pwm_us)
+
+
+@njit(cache=True)
+def _outputs_kernel(T, t_max, off, pwm_min, pwm_max, pwm_disarmed, Ts, control, pwm_us):
+    """Compiled: a handful of numbers per tick, where numpy's per-call cost dominates."""
+    lo, hi = min(pwm_min, pwm_max), max(pwm_min, pwm_max)
+    span = pwm_max - pwm_min
+    for i in range(T.shape[0]):
+        t = T[i]
+        t = 0.0 if not math.isfinite(t) else min(max(t, 0.0), t_max)
+        if off[i]:
+            Ts[i], control[i], pwm_us[i] = 0.0, math.nan, pwm_disarmed
             continue
-        c = t / thrust_max_N
-        Ts.append(t)
-        control.append(c)
-        pwm_us.append(min(max(float(round(pwm.min_us + c * span)), lo), hi))
-    return MotorOutputs(np.array(Ts), np.array(control), np.array(pwm_us))
+        c = t / t_max
+        Ts[i], control[i] = t, c
+        pwm_us[i] = min(max(float(round(pwm_min + c * span)), lo), hi)
