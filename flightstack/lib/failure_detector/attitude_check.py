@@ -32,9 +32,13 @@ class AttitudeFailureCheck:
     def step(self, now_us: int, q_NB: np.ndarray) -> tuple[bool, bool]:
         c = self.config
         q = np.asarray(q_NB, dtype=float)
-        if q.shape != (4,) or not np.all(np.isfinite(q)) or not np.linalg.norm(q) > 0:
+        if q.shape != (4,):
             return self.fd_roll, self.fd_pitch
-        roll, pitch, _ = quat_to_euler(q / np.linalg.norm(q))
+        w, x, y, z = q.tolist()
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        if not (math.isfinite(norm) and norm > 0):
+            return self.fd_roll, self.fd_pitch
+        roll, pitch, _ = quat_to_euler((w / norm, x / norm, y / norm, z / norm))
         over_r = abs(roll) > math.radians(c.fail_roll_deg)
         over_p = abs(pitch) > math.radians(c.fail_pitch_deg)
         self._roll_since, self.fd_roll = self._hyst(over_r, self._roll_since, now_us, c.roll_trigger_s)

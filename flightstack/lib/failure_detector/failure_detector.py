@@ -98,6 +98,10 @@ class FailureDetector:
         if t_us > t:
             self.estimator.propagate_motors(self._command_at(t_us), (t_us - t) * 1e-6)
         self._t_prop_us = t_us
+        # Later queries are all after t_us: of the commands before it only the newest matters.
+        cmds = self._cmds
+        while len(cmds) > 1 and cmds[1][0] < t_us:
+            cmds.popleft()
 
     def _sudden_step(self, t_us: int, eta_before: np.ndarray) -> SuddenLoss | None:
         """The fast path on this sample's raw residual; a loss moves the estimate at once."""
