@@ -244,23 +244,18 @@ class ControlAllocator:
     def _solve_fixed(self, G, h, GtG, Gth, t_pref, fixed_at_zero):
         """The (lexicographic) optimum with the `fixed_at_zero` rotors held at 0, others free."""
         M, b, lam = self._lexicographic(GtG, Gth, t_pref)
-        fixed = fixed_at_zero.astype(float)
-        free = 1.0 - fixed
-        A = M * np.outer(free, free) + np.diag(fixed)
-        try:
-            t = np.linalg.solve(A, free * b)
-            t = t + np.linalg.solve(A, free * (G.T @ (h - G @ t) - lam * (t - t_pref)))
-        except np.linalg.LinAlgError:
-            return None
-        return t if math.isfinite(float(t.sum())) else None
+        t = np.empty(self.n)
+        ok = kernels.solve_fixed(G, h, M, b, lam, np.ascontiguousarray(t_pref, dtype=float),
+                                 np.ascontiguousarray(fixed_at_zero, dtype=np.bool_), t)
+        return t if ok else None
 
     def _refine(self, G, h, GtG, Gth, t_max, t_pref, x0, t_unc=None):
-        """Exact primal active-set iterations seeded with OSQP's active set.
+        """Exact primal active-set iterations seeded with OSQP's active set
+        (kernels.active_set).
 
         Lexicographic when the normal matrix is well conditioned (weighted residual only,
         lambda = 0), else the regularised problem OSQP solved. Works on the full 4x4 system
         with fixed variables replaced by identity rows (cheap masks, no fancy indexing)."""
-        n = self.n
         tscale = max(1.0, float(t_max.max()))
         tol_b = 1e-6 * tscale
         if float(x0.min()) > tol_b and float((t_max - x0).min()) > tol_b:
@@ -268,32 +263,10 @@ class ControlAllocator:
             t = t_unc
             if t is not None and float(t.min()) >= 0.0 and float((t_max - t).min()) >= 0.0:
                 return t, True
-        lower = (x0 <= tol_b) | (t_max <= 0)
-        upper = ~lower & (x0 >= t_max - tol_b)
         M, b, lam_used = self._lexicographic(GtG, Gth, t_pref)
         gscale = 1e-9 * max(1.0, float(np.abs(Gth).max()))
-        for _ in range(2 * n + 2):
-            fixed = (lower | upper).astype(float)
-            free = 1.0 - fixed
-            tb = np.where(upper, t_max, 0.0)
-            A = M * np.outer(free, free) + np.diag(fixed)
-            rhs = free * (b - M @ (fixed * tb)) + fixed * tb
-            t = np.linalg.solve(A, rhs)
-            t = t + np.linalg.solve(A, free * (G.T @ (h - G @ t) - lam_used * (t - t_pref)))  # refinement
-            over = np.maximum(-t, 0.0) + np.maximum(t - t_max, 0.0)
-            over *= free
-            if over.max() > 1e-12 * tscale:
-                k = int(np.argmax(over))  # fix the worst violator at its bound and retry
-                if t[k] < 0:
-                    lower[k] = True
-                else:
-                    upper[k] = True
-                continue
-            g = M @ t - b  # gradient of the (lexicographic) objective
-            wrong = np.where(lower & (t_max > 0), np.maximum(-g, 0.0), 0.0) + np.where(upper, np.maximum(g, 0.0), 0.0)
-            if wrong.max() > gscale:
-                k = int(np.argmax(wrong))  # a bound that pushes the wrong way: release it
-                lower[k] = upper[k] = False
-                continue
-            return t, True
-        return x0, False
+        t = np.empty(self.n)
+        f = np.ascontiguousarray
+        exact = kernels.active_set(G, h, f(M), f(b), lam_used, f(t_max, dtype=float), f(t_pref, dtype=float),
+                                   f(x0, dtype=float), tol_b, tscale, gscale, t)
+        return t, bool(exact)

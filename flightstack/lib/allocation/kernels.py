@@ -111,3 +111,112 @@ def weighted_least_squares(B, wrench, sqrt_w, axis, G, h, GtG, Gth, t_unc):
     for i in range(n):
         t_unc[i] += dt[i]
     return True
+
+
+@njit(cache=True)
+def _masked_system(M, free, fixed, A):
+    """A = M (free free') + diag(fixed): fixed variables become identity rows."""
+    n = M.shape[0]
+    for i in range(n):
+        for j in range(n):
+            A[i, j] = M[i, j] * (free[i] * free[j]) + (fixed[i] if i == j else 0.0)
+
+
+@njit(cache=True)
+def _refined_solve(A, rhs, G, h, lam, t_pref, free, t):
+    """t = A^-1 rhs, plus one step of iterative refinement on the weighted residual
+    (free rows only); False if A is singular."""
+    n = A.shape[0]
+    if not _lu_solve(A, rhs, t):
+        return False
+    r = np.empty(G.shape[0])
+    for k in range(G.shape[0]):
+        s = h[k]
+        for i in range(n):
+            s -= G[k, i] * t[i]
+        r[k] = s
+    g, dt = np.empty(n), np.empty(n)
+    for i in range(n):
+        s = 0.0
+        for k in range(G.shape[0]):
+            s += G[k, i] * r[k]
+        g[i] = free[i] * (s - lam * (t[i] - t_pref[i]))
+    if not _lu_solve(A, g, dt):
+        return False
+    for i in range(n):
+        t[i] += dt[i]
+    return True
+
+
+@njit(cache=True)
+def solve_fixed(G, h, M, b, lam, t_pref, fixed_at_zero, t):
+    """The optimum of the normal equations (M, b) with the `fixed_at_zero` rotors held at 0,
+    the others free, into t; False if singular or not finite."""
+    n = M.shape[0]
+    fixed, free = np.empty(n), np.empty(n)
+    for i in range(n):
+        fixed[i] = 1.0 if fixed_at_zero[i] else 0.0
+        free[i] = 1.0 - fixed[i]
+    A, rhs = np.empty((n, n)), np.empty(n)
+    _masked_system(M, free, fixed, A)
+    for i in range(n):
+        rhs[i] = free[i] * b[i]
+    if not _refined_solve(A, rhs, G, h, lam, t_pref, free, t):
+        return False
+    s = 0.0
+    for i in range(n):
+        s += t[i]
+    return math.isfinite(s)
+
+
+@njit(cache=True)
+def active_set(G, h, M, b, lam, t_max, t_pref, x0, tol_b, tscale, gscale, t):
+    """Exact primal active-set iterations on the box 0 <= t <= t_max seeded with x0's active
+    set, into t; True when the KKT conditions hold to round-off (else t = x0)."""
+    n = M.shape[0]
+    lower, upper = np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        lower[i] = x0[i] <= tol_b or t_max[i] <= 0
+        upper[i] = (not lower[i]) and x0[i] >= t_max[i] - tol_b
+    fixed, free, tb = np.empty(n), np.empty(n), np.empty(n)
+    A, rhs = np.empty((n, n)), np.empty(n)
+    for _ in range(2 * n + 2):
+        for i in range(n):
+            fixed[i] = 1.0 if (lower[i] or upper[i]) else 0.0
+            free[i] = 1.0 - fixed[i]
+            tb[i] = t_max[i] if upper[i] else 0.0
+        _masked_system(M, free, fixed, A)
+        for i in range(n):
+            s = 0.0
+            for j in range(n):
+                s += M[i, j] * (fixed[j] * tb[j])
+            rhs[i] = free[i] * (b[i] - s) + fixed[i] * tb[i]
+        if not _refined_solve(A, rhs, G, h, lam, t_pref, free, t):
+            break
+        k, worst = -1, 1e-12 * tscale  # fix the worst violator at its bound and retry
+        for i in range(n):
+            over = (max(-t[i], 0.0) + max(t[i] - t_max[i], 0.0)) * free[i]
+            if over > worst:
+                k, worst = i, over
+        if k >= 0:
+            if t[k] < 0:
+                lower[k] = True
+            else:
+                upper[k] = True
+            continue
+        k, worst = -1, gscale  # a bound that pushes the wrong way: release it
+        for i in range(n):
+            g = 0.0
+            for j in range(n):
+                g += M[i, j] * t[j]
+            g -= b[i]  # gradient of the (lexicographic) objective
+            wrong = (max(-g, 0.0) if (lower[i] and t_max[i] > 0) else 0.0) + (max(g, 0.0) if upper[i] else 0.0)
+            if wrong > worst:
+                k, worst = i, wrong
+        if k >= 0:
+            lower[k] = upper[k] = False
+            continue
+        return True
+    for i in range(n):
+        t[i] = x0[i]
+    return False
