@@ -47,12 +47,15 @@ class FlightRecorder:
         self.mission_complete_t: float | None = None
         self._last_reached = -1
         self.last_truth: GroundTruth | None = None
+        self._last_eff: bytes | None = None
         self.eff_changes: list[tuple[float, np.ndarray]] = []  # the plant's effectiveness, on change
 
     def __call__(self, msg) -> None:
         t = type(msg)
         if t is GroundTruth:
-            if self.last_truth is None or np.any(msg.effectiveness != self.last_truth.effectiveness):
+            eff = msg.effectiveness.tobytes()  # every tick: bytes compare instead of an array op
+            if eff != self._last_eff:
+                self._last_eff = eff
                 self.eff_changes.append((msg.timestamp_us * 1e-6, msg.effectiveness.copy()))
             self.last_truth = msg
             if msg.timestamp_us >= self._next_truth:
