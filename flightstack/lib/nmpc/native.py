@@ -85,12 +85,12 @@ class NativeRti:
         self.Zc = z(ncm)
         self.act_u = z((N, nu))
         self.act_c = z((N, ncm))
-        # opt (see rti_bind in rti_pdas.c). Soft limits: penalised once violated by 1e-4 rad,
-        # released once inside by 5e-5 rad (at 1e-9 both ways the set crept along the horizon
-        # one node per iteration: 4 iterations a tick, median, against 3; a wider release
-        # margin holds penalties on points inside their limit and biases the plan: agile ramp
-        # error +6.6 % at 1e-4 against +0.5 % here).
-        self.opt = np.array([12.0, 1e-9, 1e-6, 1e-4, 0.0, 0.0, 3.0, 0.0, 5e-5])
+        # opt (see rti_bind in rti_pdas.c). Soft limits: penalised once violated and released
+        # once inside, both at 1e-9 rad. Margins of 1e-4 / 5e-5 rad save one PDAS iteration a
+        # tick on the rotor-loss bench (4 -> 3, median) but bias the plan: stage2-waypoints'
+        # peak cross-track doubled (0.10 -> 0.20 m) and its altitude error after the complete
+        # loss tripled (0.028 -> 0.091 m), so the exact set is kept.
+        self.opt = np.array([12.0, 1e-9, 1e-6, 1e-9, 0.0, 0.0, 3.0, 0.0, 1e-9])
         self.info = z(len(INFO))
         bufs = (self.x0, self.X, self.U, self.P, self.dt, self.Xref, self.Uref, self.Qw, self.Rw,
                 self.lbu, self.ubu, self.lc, self.uc, self.Zc, self.act_u, self.act_c, self.opt,
