@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from flightstack.model.drag import body_drag, rotor_drag, rotor_drag_coeff
 from flightstack.model.m4 import AERO, N_ROTORS, AeroCoefficients, M4Model
 from sitl import frames
 
@@ -132,10 +133,8 @@ class Aerodynamics:
         self.gust_N = (0.0, 0.0, 0.0)
         self._wind_W = self._mean_W
         self._k = 0
-        self._half_rho = 0.5 * coeffs.air_density_kg_m3
-        self._cda = coeffs.body_cda_m2
         self._t_hover = model.hover_thrust_N
-        self._c_rotor = coeffs.rotor_drag_N_per_m_s_at_hover / math.sqrt(self._t_hover)
+        self._c_rotor = rotor_drag_coeff(model, coeffs)
         R = model.rotor_radius_m
         self._R = R
         self._ge_cut = 1.0 / (1.0 - (1.0 / 8.0) ** 2)  # gain at z = 2R, subtracted
@@ -187,9 +186,7 @@ class Aerodynamics:
         rel = (v[0] - wx, v[1] - wy, v[2] - wz)
         # Body drag, per body axis (FLU here; the areas are symmetric so the flip is moot).
         bx, by, bz = frames.rotate_t_xyzw((-q_W[0], -q_W[1], -q_W[2], q_W[3]), rel)
-        h, (ax, ay, az) = self._half_rho, self._cda
-        F_B = (-h * ax * abs(bx) * bx, -h * ay * abs(by) * by, -h * az * abs(bz) * bz)
-        F = frames.rotate_t_xyzw(q_W, F_B)
+        F = frames.rotate_t_xyzw(q_W, body_drag(bx, by, bz, self.c))
         WORLD = pb.WORLD_FRAME
         pb.applyExternalForce(robot, -1, F, pos, WORLD, physicsClientId=cid)
         for i in range(N_ROTORS):
@@ -199,9 +196,7 @@ class Aerodynamics:
             st = states[i]
             nx, ny, nz = frames.z_axis_xyzw(st[1])
             # Rotor drag: against the in-plane air-relative velocity, ~ omega ~ sqrt(T).
-            d = rel[0] * nx + rel[1] * ny + rel[2] * nz
-            c = -self._c_rotor * math.sqrt(Ti)
-            fx, fy, fz = c * (rel[0] - d * nx), c * (rel[1] - d * ny), c * (rel[2] - d * nz)
+            fx, fy, fz = rotor_drag(rel[0], rel[1], rel[2], nx, ny, nz, math.sqrt(Ti), self._c_rotor)
             # Ground effect: extra thrust along the axis when it faces the ground.
             if nz > 0.5 and st[0][2] < 2 * self._R * nz:
                 extra = (self.ground_effect_gain(st[0][2] / nz) - 1.0) * Ti

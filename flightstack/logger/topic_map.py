@@ -205,9 +205,10 @@ TOPICS: tuple[LoggedTopic, ...] = (
     L(t.GcsHeartbeat, "gcs_heartbeat", "uint8_t system_id;uint8_t component_id",
       lambda m, c: (m.system_id, m.component_id)),
     L(t.FlightEnvelope, "flight_envelope",
-      "float thrust_ratio;float climb_max;float speed_max;float acc_hor_max;float tilt_max;float[4] effectiveness",
+      "float thrust_ratio;float climb_max;float speed_max;float acc_hor_max;float tilt_max;float[4] effectiveness;"
+      "float thrust_max",
       lambda m, c: (m.thrust_ratio, m.climb_max_m_s, m.speed_max_m_s, m.acc_hor_max_m_s2, m.tilt_max_rad,
-                    *np.asarray(m.effectiveness, dtype=float).tolist())),
+                    *np.asarray(m.effectiveness, dtype=float).tolist(), m.thrust_max_N)),
     L(t.FailureInjection, "failure_injection",
       "uint16_t unit;uint8_t failure_type;uint8_t instance;double fraction",
       lambda m, c: (m.unit, m.failure_type, m.instance, m.fraction)),

@@ -26,6 +26,10 @@ Input  u = [T(4), phi_acc(4), psi_acc(4)]                            (12;  8 whe
 Param  p = [eta(4) thrust effectiveness, F_dist_N(3) force, tau_dist_B(3) moment]  (10)
 
 In "sagittal" articulation psi is held at 0 and its states and inputs are dropped.
+
+With `drag`, the body and rotor drag of flightstack.model.drag (the plant's own formulas and
+AERO coefficients) act in still air on the ROM's velocity: body drag at O, each rotor's at its
+hub, scaled by sqrt(eta T) (softened by DRAG_SQRT_EPS_N so its derivative stays finite at T = 0).
 """
 from __future__ import annotations
 
@@ -35,10 +39,12 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
+from flightstack.model.drag import body_drag, rotor_drag, rotor_drag_coeff
 from flightstack.model.m4 import FAULT_TOLERANT, N_ROTORS, SPIN, M4Model, rotor_geometry
 
 ARTICULATIONS = ("full", "sagittal")
 N_PARAM = 10  # eta(4), F_dist_N(3), tau_dist_B(3)
+DRAG_SQRT_EPS_N = 0.01  # sqrt(T + eps): 0.03 % off at hover, a finite slope at T = 0
 
 
 @dataclass(frozen=True)
@@ -130,9 +136,10 @@ class Rom:
 
     f(x, u, p) -> x_dot;  rk4(x, u, p, dt) -> x_next (`substeps` RK4 steps over dt)."""
 
-    def __init__(self, model: M4Model, articulation: str = "full"):
+    def __init__(self, model: M4Model, articulation: str = "full", drag: bool = False):
         self.model = model
         self.articulation = articulation
+        self.drag = bool(drag)
         self.L = layout(articulation)
         self.nx, self.nu, self.np = self.L.nx, self.L.nu, N_PARAM
         self._build()
@@ -154,6 +161,8 @@ class Rom:
         T = u[L.T]
         R = euler_to_dcm(eul)
         g_B = R.T @ ca.vertcat(0, 0, md.g)
+        v_B = R.T @ v  # air-relative in still air
+        c_rotor = rotor_drag_coeff(md)
 
         # Each leg carries point masses on its own line r(s) = h + s d(phi) (hip h, unit leg
         # direction d): link mass at s = L/2 and rotor mass at s = L. Only the moments
@@ -196,8 +205,15 @@ class Rom:
             Ti = eta[i] * T[i]
             F_B += Ti * n_i
             tau_O += ca.cross(r_i, Ti * n_i) + SPIN[i] * md.k_moment * Ti * n_i
+            if self.drag:
+                sq = ca.sqrt(ca.fmax(Ti, 0) + DRAG_SQRT_EPS_N)
+                f_r = ca.vertcat(*rotor_drag(v_B[0], v_B[1], v_B[2], n_i[0], n_i[1], n_i[2], sq, c_rotor))
+                F_B += f_r
+                tau_O += ca.cross(r_i, f_r)
         tau_O += -md.gamma_damping * w + tau_dist
         F_B += R.T @ F_dist
+        if self.drag:
+            F_B += ca.vertcat(*body_drag(v_B[0], v_B[1], v_B[2], m=ca))
 
         c = S / m_tot
         # point-mass gyroscopic terms: sum m r x (w x (w x r)) = w x (I_pts w)
@@ -258,16 +274,16 @@ class Rom:
     def fingerprint(self) -> str:
         """Hash of everything the symbolic model depends on (compiled-code cache key)."""
         # limits do not enter the dynamics: both thrust profiles share the compiled code
-        text = repr((replace(self.model, limits=FAULT_TOLERANT), self.articulation, _SOURCE_TAG))
+        text = repr((replace(self.model, limits=FAULT_TOLERANT), self.articulation, self.drag, _SOURCE_TAG))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def _source_tag() -> str:
-    """This file and m4.py (rotor_geometry) shape the generated code: hash both."""
-    from flightstack.model import m4
+    """This file, m4.py (rotor_geometry, AERO) and drag.py shape the generated code: hash them."""
+    from flightstack.model import drag, m4
 
     h = hashlib.sha256()
-    for path in (__file__, m4.__file__):
+    for path in (__file__, m4.__file__, drag.__file__):
         try:
             with open(path, "rb") as f:
                 h.update(f.read())

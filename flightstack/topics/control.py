@@ -94,7 +94,8 @@ class FlightEnvelope:
     """What the vehicle can still do with its rotors as estimated (published on change).
 
     thrust_ratio: upward force the rotors can hold with every torque balanced / weight (0: no
-    static hover exists). The limits cap what the navigator asks once `degraded`."""
+    static hover exists), at the battery's present voltage. The limits cap what the navigator
+    asks once `degraded`."""
 
     timestamp_us: int
     thrust_ratio: float = 0.0
@@ -103,6 +104,7 @@ class FlightEnvelope:
     acc_hor_max_m_s2: float = 0.0
     tilt_max_rad: float = 0.0
     effectiveness: np.ndarray = field(default_factory=lambda: np.ones(4))  # the estimate it is for
+    thrust_max_N: float = 0.0  # a whole rotor's reachable thrust at the measured battery voltage
 
     @property
     def degraded(self) -> bool:

@@ -47,6 +47,33 @@ def test_body_and_rotor_drag_decelerate_as_the_coefficients_say(plant):
     assert abs(_accel_x(plant, (0, 0, 0), (H, H, H, H))[0]) < 1e-9
 
 
+@pytest.mark.parametrize("v_N", [(3.0, 0.0, 0.0), (8.0, 0.0, 0.0), (14.0, 0.0, 0.0), (6.0, -6.0, 1.0)])
+def test_rom_predicts_the_plants_drag(plant, v_N):
+    """The NMPC's ROM (with drag) against the real plant, both at hover thrust and the plant's
+    posture: the drag deceleration (the change from the same state at rest) within 3 %, and
+    without drag in the ROM it predicts none."""
+    from flightstack.lib.rotation import quat_to_euler
+    from flightstack.model.rom import Rom
+
+    T = (H, H, H, H)
+    a_rest, a_v = _accel_x(plant, (0, 0, 0), T), _accel_x(plant, v_N, T)
+    gt = plant.truth()
+    drag_plant = np.asarray(a_v) - np.asarray(a_rest)
+    out = {}
+    for drag in (True, False):
+        rom = Rom(M, "full", drag=drag)
+        u = np.zeros(rom.nu)
+        u[rom.L.T] = T
+
+        def acc(v):
+            x = rom.state(gt.p_N, quat_to_euler(gt.q_NB), gt.phi, gt.psi, v, (0, 0, 0), (0,) * 4, (0,) * 4)
+            return np.asarray(rom.f(x, u, rom.default_params())).ravel()[rom.L.v]
+        out[drag] = acc(np.asarray(v_N)) - acc(np.zeros(3))
+    assert np.linalg.norm(drag_plant) > 0.2  # m/s^2: a real drag to compare
+    assert np.linalg.norm(out[True] - drag_plant) <= 0.03 * np.linalg.norm(drag_plant), (out[True], drag_plant)
+    assert np.linalg.norm(out[False]) < 1e-9
+
+
 def test_dryden_turbulence_has_the_mil_spectrum_and_intensity():
     sigma, h, V, dt = 1.5, 5.0, 15.0, 0.02
     rng = np.random.default_rng(3)

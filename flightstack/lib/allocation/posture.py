@@ -30,19 +30,27 @@ class Posture:
     psi: np.ndarray
     mass: MassProperties
     B_c: np.ndarray  # 6x4 effectiveness, moments about the centre of mass
+    rotor_r_B: np.ndarray | None = None  # [4, 3] rotor hubs about O (for the drag model)
+    rotor_n_B: np.ndarray | None = None  # [4, 3] unit thrust axes
 
 
 def posture_term(model: M4Model, phi: np.ndarray, psi: np.ndarray) -> tuple[MassProperties, np.ndarray]:
     """(mass properties, B about the centre of mass) at joint angles phi[4], psi[4]: the legs'
     geometry (m4.leg_geometry), the mass sums and B in one compiled call."""
+    return _posture_term(model, phi, psi)[:2]
+
+
+def _posture_term(model: M4Model, phi, psi):
+    """posture_term plus the rotor hubs and thrust axes it computed on the way: (mp, B_c, r, n)."""
     c = _constants(model)
+    r, nrm = np.empty((N_ROTORS, 3)), np.empty((N_ROTORS, 3))
     com, I_c, B_c = np.empty(3), np.empty((3, 3)), np.empty((6, N_ROTORS))
     n_pts = N_ROTORS * len(c[_POINT_MASSES])
     m_pts, r_pts, dr_pts = np.empty(n_pts), np.empty((n_pts, 3)), np.empty((n_pts, 3))
     leg_of = np.empty(n_pts, dtype=np.int64)
     m_tot = _posture_kernel(np.asarray(phi, dtype=float), np.asarray(psi, dtype=float), *c,
-                            com, I_c, m_pts, r_pts, dr_pts, leg_of, B_c)
-    return MassProperties(m_tot, com, I_c, m_pts, r_pts, dr_pts, leg_of), B_c
+                            com, I_c, m_pts, r_pts, dr_pts, leg_of, B_c, r, nrm)
+    return MassProperties(m_tot, com, I_c, m_pts, r_pts, dr_pts, leg_of), B_c, r, nrm
 
 
 _CONSTANTS: dict[int, tuple] = {}
@@ -61,10 +69,9 @@ def _constants(model: M4Model) -> tuple:
 
 @njit(cache=True)
 def _posture_kernel(phi, psi, fore, side, L, hip_x, hip_y, km, pm, ps, axial, body_mass, body_I,
-                    com, I_c, m_pts, r_pts, dr_pts, leg_of, B_c):
+                    com, I_c, m_pts, r_pts, dr_pts, leg_of, B_c, r, nrm):
     n_rot = phi.shape[0]
     hip, d, dd = np.empty((n_rot, 3)), np.empty((n_rot, 3)), np.empty((n_rot, 3))
-    nrm, r = np.empty((n_rot, 3)), np.empty((n_rot, 3))
     for i in range(n_rot):
         gr, gn, gd, gdd, gh = leg_geometry_compiled(fore[i], side[i], L, hip_x, hip_y, math.sin(phi[i]),
                                                     math.cos(phi[i]), math.sin(psi[i]), math.cos(psi[i]))
@@ -95,8 +102,8 @@ class PostureTerms:
         if key != self._key:
             q = steps * QUANTUM_RAD
             phi_q, psi_q = q[:4], q[4:]
-            mp, B_c = posture_term(self.model, phi_q, psi_q)
-            self._term = Posture(phi_q, psi_q, mp, B_c)
+            mp, B_c, r, n = _posture_term(self.model, phi_q, psi_q)
+            self._term = Posture(phi_q, psi_q, mp, B_c, r, n)
             self._key = key
             self.computed += 1
         return self._term

@@ -11,8 +11,15 @@ lam - 1, is shared out:
   share of it is kept for attitude control;
 - horizontal acceleration g tan(tilt) and speed: fast enough only to stop within `stop_time_s`.
 
-Pure: `Envelope.step(now_us, eta, failed_mask) -> FlightEnvelope | None` (None: unchanged). The search runs
-once per change of the quantised estimate, and its results are cached.
+The battery: a rotor's maximum thrust follows the pack voltage as the plant applies it,
+T_max (V / V_charged)^k (k = AERO.battery_thrust_exponent; V the measured pack voltage under
+its present load, V_charged the full pack under the hover load, BAT_V_CHARGED per cell). Every
+rotor's bound scales by the same s, and the hover balance is linear in the thrusts, so lam
+scales by s exactly: no new search, only a new publication when the quantised s changes.
+
+Pure: `Envelope.step(now_us, eta, failed_mask, battery) -> FlightEnvelope | None` (None:
+unchanged). The search runs once per change of the quantised estimate, and its results are
+cached.
 """
 from __future__ import annotations
 
@@ -22,8 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightstack.lib.envelope.statics import best_hover
-from flightstack.model.m4 import M4Model
-from flightstack.topics import FlightEnvelope
+from flightstack.model.m4 import AERO, M4Model
+from flightstack.topics import BatteryStatus, FlightEnvelope
 
 
 @dataclass(frozen=True)
@@ -37,6 +44,20 @@ class EnvelopeConfig:
     stop_time_s: float = 2.0  # a speed must be stoppable within this at the allowed deceleration
     tilt_search_rad: float = math.radians(10.0)  # body tilt the hover search may use
     full_articulation: bool = True
+    v_charged_cell: float = 4.06  # BAT_V_CHARGED: cell voltage at full charge under the hover load
+    battery_quantum: float = 0.01  # resolution of the battery thrust scale (rounded down)
+    battery_thrust_exponent: float = AERO.battery_thrust_exponent
+
+
+def battery_scale(battery: BatteryStatus | None, config: EnvelopeConfig) -> float:
+    """The share of the rated thrust a rotor can reach at the measured pack voltage, rounded
+    down to the quantum; 1 without a (valid) measurement."""
+    if battery is None or not (math.isfinite(battery.voltage_v) and battery.voltage_v > 0 and battery.cell_count > 0):
+        return 1.0
+    ratio = battery.voltage_v / (battery.cell_count * config.v_charged_cell)
+    s = min(1.0, ratio ** config.battery_thrust_exponent)
+    q = config.battery_quantum
+    return math.floor(s / q + 1e-9) * q
 
 
 class Envelope:
@@ -68,21 +89,24 @@ class Envelope:
             self._cache[key] = (h.thrust_ratio,)
         return self._cache[key][0]
 
-    def limits(self, now_us: int, key: tuple) -> FlightEnvelope:
+    def limits(self, now_us: int, key: tuple, scale: float = 1.0) -> FlightEnvelope:
         c = self.config
-        lam = self.thrust_ratio(key)
+        lam = scale * self.thrust_ratio(key)
         margin = lam - 1.0
         share = np.clip((margin - c.margin_climb_min) / max(c.margin_full - c.margin_climb_min, 1e-6), 0.0, 1.0)
         tilt = c.tilt_share * math.acos(min(1.0, 1.0 / lam)) if lam > 1.0 else 0.0
         acc = self.model.g * math.tan(tilt)
         return FlightEnvelope(now_us, thrust_ratio=lam, climb_max_m_s=float(share * c.v_up),
                               speed_max_m_s=acc * c.stop_time_s, acc_hor_max_m_s2=acc, tilt_max_rad=tilt,
-                              effectiveness=np.array(key))
+                              effectiveness=np.array(key), thrust_max_N=scale * self.model.limits.thrust_max_N)
 
-    def step(self, now_us: int, eta: np.ndarray, failed_mask: int) -> FlightEnvelope | None:
-        """The envelope when the quantised verdict changed since the last call, else None."""
+    def step(self, now_us: int, eta: np.ndarray, failed_mask: int,
+             battery: BatteryStatus | None = None) -> FlightEnvelope | None:
+        """The envelope when the quantised verdict or battery scale changed since the last call,
+        else None."""
         k = self.key(eta, failed_mask)
-        if k == self._key:
+        s = battery_scale(battery, self.config)
+        if (k, s) == self._key:
             return None
-        self._key = k
-        return self.limits(now_us, k)
+        self._key = (k, s)
+        return self.limits(now_us, k, s)

@@ -10,8 +10,11 @@ angles and rates. Per IMU sample
 (d/dt in body coordinates, by differencing consecutive samples), and the model is linear in
 the effectiveness eta of the four rotors:
 
-    y = [tau_c; F] = B_c(phi, psi) diag(T_applied) eta
+    y = [tau_c; F] - D = B_c(phi, psi) diag(T_applied) eta
 
+with D the drag wrench the model predicts (flightstack.model.drag: body drag and each rotor's
+drag, at the estimated velocity in still air; the stack has no wind estimate), so flight at
+speed does not read as lost thrust, and
 with T_applied the commands through the rotors' first-order lag. y and the regressor go
 through the same low-pass filter (it removes the differentiated gyro noise, not the
 relation), then a Kalman filter with random-walk states tracks eta (RLS with forgetting by
@@ -28,6 +31,7 @@ import numpy as np
 
 from flightstack.lib.allocation.posture import PostureTerms
 from flightstack.lib.failure_detector import kernels
+from flightstack.model.drag import drag_wrench_B, rotor_drag_coeff
 from flightstack.model.m4 import SPIN, M4Model
 
 
@@ -53,6 +57,9 @@ class EstimatorConfig:
     gyro_noise_rad_s: float = 0.003
     accel_noise_m_s2: float = 0.03
     raw_noise_scale: float = 2.0
+    # Drag (flightstack.model.drag, AERO) taken out of the residual, from the estimated
+    # velocity in still air: without it, drag at speed reads as lost thrust (FD_DRAG_EN).
+    drag: bool = True
 
 
 def _butterworth(fc_hz: float, fs_hz: float) -> np.ndarray:
@@ -76,6 +83,8 @@ class EffectivenessEstimator:
         self._noise = np.array([config.gyro_noise_rad_s, config.accel_noise_m_s2, config.raw_noise_scale])
         self._kf = np.array([config.q_per_sqrt_s, config.p_max, config.eta_min, config.eta_max])
         self._coef = _butterworth(config.lpf_hz, rate_hz)
+        self._c_rotor = rotor_drag_coeff(model)
+        self._no_drag = np.zeros(6)
         self.eta = np.ones(4)
         self.P = np.eye(4) * config.p_init
         self.T_applied = np.zeros(4)
@@ -126,35 +135,47 @@ class EffectivenessEstimator:
         a = 1.0 - math.exp(-dt_s / self._alpha_motor_tau)
         self.T_applied = self.T_applied + a * (T_cmd - self.T_applied)
 
-    def _sample_terms(self, accel_B, gyro_B, phi, psi, phi_rate):
-        """Measured pieces at one sample: (f, w, Pi, H, B_c, T, diag I_c, m)."""
+    def _drag(self, term, v_air_B) -> np.ndarray:
+        """The drag wrench (moment about the centre of mass, force; body axes) the model
+        predicts at this posture and air-relative velocity, each rotor at its believed
+        delivered thrust T_applied eta."""
+        if v_air_B is None or not self.config.drag:
+            return self._no_drag
+        T = (self.T_applied * np.clip(self.eta, 0.0, 1.0)).tolist()
+        return np.array(drag_wrench_B(np.asarray(v_air_B, float).tolist(), term.rotor_n_B.tolist(),
+                                      term.rotor_r_B.tolist(), T, term.mass.com_B.tolist(), self._c_rotor))
+
+    def _sample_terms(self, accel_B, gyro_B, phi, psi, phi_rate, v_air_B=None):
+        """Measured pieces at one sample: (f, w, Pi, H, B_c, T, diag I_c, m, drag wrench)."""
         term = self.posture.at(phi, psi)
         mp = term.mass
         Pi, H = np.empty(3), np.empty(3)
         kernels.sample_terms(mp.mass_kg, mp.com_B, mp.inertia_com_B, mp.point_mass_kg, mp.point_r_B,
                              mp.point_dr_dphi, mp.point_leg, gyro_B, phi_rate, Pi, H)
         return (accel_B, gyro_B, Pi, H, term.B_c, self.T_applied.copy(), np.diag(mp.inertia_com_B).copy(),
-                mp.mass_kg)
+                mp.mass_kg, self._drag(term, v_air_B))
 
     def step(self, dt_s: float, accel_B: np.ndarray, gyro_B: np.ndarray, phi: np.ndarray, psi: np.ndarray,
-             phi_rate: np.ndarray) -> np.ndarray:
+             phi_rate: np.ndarray, v_air_B: np.ndarray | None = None) -> np.ndarray:
         """One IMU sample (after propagate_motors for the same instant); returns eta.
+        v_air_B: the estimated air-relative velocity in body axes (None: no drag term).
 
         Per sample (midpoints of the differencing interval for every non-differenced term):
-        y = [dH/dt + w x H + gamma w ; m (f + dPi/dt + w x Pi)], Phi = B_c diag(T); model
+        y = [dH/dt + w x H + gamma w ; m (f + dPi/dt + w x Pi)] - drag wrench, Phi = B_c diag(T); model
         uncertainty as measurement noise (rotor lag J = B_c tau_unc tau dT/dt, inertia
         inertia_unc dH/dt, reaction moment k_moment_unc sum_i SPIN_i k T_i n_i); the raw
         sample (with IMU white noise) kept for the sudden-loss test; then everything through
         the same low-pass and a Kalman update of eta (kernels.residual_and_update)."""
         cur = self._sample_terms(np.asarray(accel_B, float), np.asarray(gyro_B, float),
-                                 np.asarray(phi, float), np.asarray(psi, float), np.asarray(phi_rate, float))
+                                 np.asarray(phi, float), np.asarray(psi, float), np.asarray(phi_rate, float),
+                                 v_air_B)
         prev, self._prev = self._prev, cur
         if prev is None or dt_s <= 0:
             return self.eta.copy()
         y_raw, Phi_raw, R_raw = np.empty(6), np.empty((6, 4)), np.empty((6, 6))
         nis = kernels.residual_and_update(
             dt_s, cur[7], self.model.gamma_damping, cur[0], prev[0], cur[1], prev[1], cur[2], prev[2],
-            cur[3], prev[3], cur[4], prev[4], cur[5], prev[5], cur[6], self._alpha_motor_tau, self._spin_k,
+            cur[3], prev[3], cur[4], prev[4], cur[5], prev[5], cur[8], prev[8], cur[6], self._alpha_motor_tau, self._spin_k,
             self._unc, self._noise, self._kf, self._coef, self._z1, self._z2, self._primed, self._R,
             self.eta, self.P, y_raw, Phi_raw, R_raw, self.innovation)
         self.raw = (y_raw, Phi_raw, R_raw)

@@ -21,6 +21,7 @@ from flightstack.lib.failure_detector.effectiveness_estimator import Effectivene
 from flightstack.lib.failure_detector.isolation import IsolationConfig, IsolationEvent, RotorFailureIsolator
 from flightstack.lib.failure_detector.sudden_loss import SuddenLoss, SuddenLossConfig, SuddenLossDetector
 from flightstack.lib.finite import all_finite
+from flightstack.lib.rotation import quat_to_dcm
 from flightstack.model.m4 import N_ROTORS, M4Model
 from flightstack.topics import FailureDetectorStatus, SensorImu, StatusText, VehicleState
 
@@ -135,6 +136,9 @@ class FailureDetector:
             self._cmds.append((int(ts), T))
         st = inp.state
         sudden: list[SuddenLoss] = []
+        v_air_B = None  # still air: the estimated velocity in body axes
+        if st is not None and st.velocity_valid and all_finite(st.v_N, st.q_NB):
+            v_air_B = quat_to_dcm(st.q_NB).T @ np.asarray(st.v_N, dtype=float)
         for imu in inp.imu:
             ts = int(imu.timestamp_sample_us)
             if self._t_imu_us is not None and ts <= self._t_imu_us:
@@ -148,7 +152,7 @@ class FailureDetector:
                                  and thrust >= c.min_thrust_to_weight * self.model.weight_N)
             if self.learning:
                 eta_before = self.estimator.eta.copy()
-                self.estimator.step(dt, imu.accel_B, imu.gyro_B, st.phi, st.psi, st.phi_rate)
+                self.estimator.step(dt, imu.accel_B, imu.gyro_B, st.phi, st.psi, st.phi_rate, v_air_B)
                 loss = self._sudden_step(ts, eta_before)
                 if loss is not None:
                     sudden.append(loss)

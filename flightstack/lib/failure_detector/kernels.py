@@ -103,10 +103,11 @@ def _add_model_cov(ch, R):
 
 @njit(cache=True)
 def residual_and_update(dt, m, gamma, cur_f, prv_f, cur_w, prv_w, cur_Pi, prv_Pi, cur_H, prv_H,
-                        cur_B, prv_B, cur_T, prv_T, I_diag, motor_tau, spin_k, unc, noise, kf, coef,
+                        cur_B, prv_B, cur_T, prv_T, cur_D, prv_D, I_diag, motor_tau, spin_k, unc, noise, kf, coef,
                         z1, z2, primed, R_base, eta, P, y_raw, Phi_raw, R_raw, innov):
     """One IMU sample of the slow path, in place: the raw residual terms (y_raw, Phi_raw,
-    R_raw, for the sudden-loss test), the low-pass filters (z1, z2: N_CH channels) and the
+    R_raw, for the sudden-loss test; cur_D / prv_D the modelled drag wrench, moment about the
+    centre of mass and force, taken out of y), the low-pass filters (z1, z2: N_CH channels) and the
     Kalman update of eta and P. unc = (tau_unc, inertia_unc, k_moment_unc); noise = (gyro,
     accel, raw scale); kf = (q_per_sqrt_s, p_max, eta_min, eta_max); coef = (b0, b1, a1, a2).
     Returns the normalised innovation squared (NaN if S was not positive definite)."""
@@ -116,13 +117,13 @@ def residual_and_update(dt, m, gamma, cur_f, prv_f, cur_w, prv_w, cur_Pi, prv_Pi
     c0, c1, c2 = _cross(w0, w1, w2, P0, P1, P2)
     for k, ck in ((0, c0), (1, c1), (2, c2)):
         f = 0.5 * (cur_f[k] + prv_f[k])
-        y_raw[3 + k] = m * (f + (cur_Pi[k] - prv_Pi[k]) / dt + ck)
+        y_raw[3 + k] = m * (f + (cur_Pi[k] - prv_Pi[k]) / dt + ck) - 0.5 * (cur_D[3 + k] + prv_D[3 + k])
     x = np.empty(N_CH)
     h0, h1, h2 = _cross(w0, w1, w2, H0, H1, H2)
     wm = (w0, w1, w2)
     for k, hk in ((0, h0), (1, h1), (2, h2)):
         dH = (cur_H[k] - prv_H[k]) / dt
-        y_raw[k] = dH + hk + gamma * wm[k]
+        y_raw[k] = dH + hk + gamma * wm[k] - 0.5 * (cur_D[k] + prv_D[k])
         x[54 + k] = unc[1] * dH  # dH_raw
     for i in range(4):
         T_mid = 0.5 * (cur_T[i] + prv_T[i])

@@ -39,7 +39,7 @@ class HorizonReference:
 class Ocp:
     def __init__(self, model: M4Model, config: NmpcConfig):
         self.model, self.cfg = model, config
-        self.rom = Rom(model, config.articulation)
+        self.rom = Rom(model, config.articulation, drag=config.rom_drag)
         rom, L, lim = self.rom, self.rom.L, config.limits
         self.L = L
         self.nx, self.nu, self.np, self.N = rom.nx, rom.nu, N_PARAM, config.N

@@ -10,4 +10,4 @@ def envelope_config(p: ParamStore, full_articulation: bool) -> EnvelopeConfig:
     return EnvelopeConfig(eta_min=g("M4_CA_ETA_MIN"), margin_full=g("M4_ENV_MRG_FULL"),
                           margin_climb_min=g("M4_ENV_MRG_CLB"), v_up=g("MPC_Z_V_AUTO_UP"),
                           tilt_share=g("M4_ENV_TILT_SH"), stop_time_s=g("M4_ENV_STOP_T"),
-                          full_articulation=full_articulation)
+                          full_articulation=full_articulation, v_charged_cell=g("BAT_V_CHARGED"))

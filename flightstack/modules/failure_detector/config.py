@@ -14,7 +14,7 @@ def failure_detector_config(p: ParamStore) -> FailureDetectorConfig:
     est = EstimatorConfig(lpf_hz=float(g("M4_FD_LPF")), q_per_sqrt_s=float(g("M4_FD_Q")),
                           sigma_torque_Nm=float(g("M4_FD_SIG_TAU")), sigma_force_N=float(g("M4_FD_SIG_F")),
                           gyro_noise_rad_s=float(g("EKF2_GYR_NOISE")), accel_noise_m_s2=float(g("EKF2_ACC_NOISE")),
-                          raw_noise_scale=float(g("M4_FD_RAW_NSE")))
+                          raw_noise_scale=float(g("M4_FD_RAW_NSE")), drag=bool(g("M4_FD_DRAG_EN")))
     sudden = SuddenLossConfig(g_min=float(g("M4_FD_SUD_G")), loss_min=float(g("M4_FD_SUD_MIN")))
     iso = IsolationConfig(threshold=float(g("M4_FD_EFF_THR")), trigger_s=float(g("M4_FD_TTRI")),
                           clear_s=float(g("M4_FD_CLR_T")), confidence_k=float(g("M4_FD_FLAG_K")))

@@ -21,6 +21,8 @@ PARAMS = [
     Param("M4_FD_SIG_TAU", FLOAT, 0.05, 1e-4, 10.0, "N m", "FDI torque measurement std (filtered)"),
     Param("M4_FD_SIG_F", FLOAT, 0.5, 1e-3, 100.0, "N", "FDI force measurement std (filtered)"),
     Param("M4_FD_MIN_TW", FLOAT, 0.3, 0.0, 2.0, "", "Total thrust / weight below which the FDI does not learn"),
+    Param("M4_FD_DRAG_EN", INT32, 1, 0, 1, "",
+          "Take the modelled drag (body + rotor, still air, estimated velocity) out of the residual"),
     Param("M4_FD_SUD_EN", INT32, 1, 0, 1, "",
           "Sudden-loss test on the unfiltered residual (flags a dying rotor within milliseconds)"),
     Param("M4_FD_SUD_G", FLOAT, 150.0, 10.0, 1e5, "",

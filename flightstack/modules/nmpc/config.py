@@ -20,7 +20,8 @@ def nmpc_config(params: ParamStore, articulation: str | None = None) -> NmpcConf
     cfg = make(profile, articulation, N=int(g("M4_NMPC_N")), dt_s=float(g("M4_NMPC_DT")),
                 fault_info=_FAULT_INFO[int(g("M4_NMPC_FAULT"))],
                 weights_scale=float(g("M4_NMPC_W_SCALE")),
-                max_qp_iter=int(g("M4_NMPC_QP_ITER")), deadline_us=int(g("M4_NMPC_DL_US")))
+                max_qp_iter=int(g("M4_NMPC_QP_ITER")), deadline_us=int(g("M4_NMPC_DL_US")),
+                rom_drag=bool(g("M4_NMPC_DRAG")))
     w = cfg.weights
     kp, ka, ky = float(g("M4_NMPC_W_POS")), float(g("M4_NMPC_W_ATT")), float(g("M4_NMPC_W_YAW"))
     w = replace(w, pos_xy=w.pos_xy * kp, pos_z=w.pos_z * kp, vel_xy=w.vel_xy * kp, vel_z=w.vel_z * kp,

@@ -13,6 +13,8 @@ PARAMS = [
     Param("M4_NMPC_W_ATT", FLOAT, 1.0, 0.0, 100.0, "", "Multiplier on roll/pitch and their rate weights"),
     Param("M4_NMPC_W_YAW", FLOAT, 1.0, 0.0, 100.0, "",
           "Multiplier on yaw and yaw-rate weights (full articulation; sagittal-only leaves yaw free)"),
+    Param("M4_NMPC_DRAG", INT32, 1, 0, 1, "",
+          "The ROM predicts body and rotor drag (still air, the model's AERO coefficients)"),
     Param("M4_NMPC_QP_ITER", INT32, 12, 1, 100, "", "Max active-set iterations of the RTI QP per tick"),
     Param("M4_NMPC_DL_US", INT32, 0, 0, 1000000, "us",
           "Wall-clock deadline of a solve; slower solves hold the previous plan (0 = off)"),
