@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from flightstack.model.drag import body_drag, rotor_drag, rotor_drag_coeff
-from flightstack.model.m4 import AERO, N_ROTORS, AeroCoefficients, M4Model
+from flightstack.model.m4 import AERO, N_ROTORS, AeroCoefficients, M4Model, battery_thrust_scale
 from sitl import frames
 
 UPDATE_STEPS = 10
@@ -166,8 +166,7 @@ class Aerodynamics:
         if self.battery is not None:
             T = np.array(plant._T) * np.array(plant._eff)
             V = self.battery.terminal_v(self.battery.current_a(T))
-            self.tmax_N = min(self._tmax_rated,
-                              self._tmax_rated * (V / self._v_rated) ** self.c.battery_thrust_exponent)
+            self.tmax_N = self._tmax_rated * battery_thrust_scale(V, self._v_rated, self.c)
 
     def apply(self, plant, states, pos, q_W, v) -> None:
         """Add this step's aerodynamic forces to the plant's links (world frame)."""

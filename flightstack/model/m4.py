@@ -290,3 +290,10 @@ class AeroCoefficients:
 
 
 AERO = AeroCoefficients()
+
+
+def battery_thrust_scale(v_pack: float, v_rated_pack: float, coeffs: AeroCoefficients = AERO) -> float:
+    """A rotor's maximum thrust over its rated one at pack voltage v_pack (under its present
+    load): min(1, (v / v_rated)^k). The plant applies it; the flight software predicts it from
+    the measured voltage."""
+    return min(1.0, (v_pack / v_rated_pack) ** coeffs.battery_thrust_exponent)

@@ -49,6 +49,7 @@ class MixerInputs:
     state: VehicleState | None = None
     failure: FailureDetectorStatus | None = None
     landed: bool = False
+    thrust_scale: float = 1.0  # each rotor's reachable share of its rated thrust (the battery)
 
 
 @dataclass(frozen=True)
@@ -168,7 +169,9 @@ class Mixer:
             r = self.rate.step(now_us, w_ref, w, mp.inertia_com_B, self._unallocated_tau, integrate)
             rate_tau = r.torque_B
         wrench[0:3] += rate_tau
-        t_max = eta_alloc * T_max
+        # The battery bounds what a rotor can deliver: allocate inside it, not into the plant's clip.
+        scale = inp.thrust_scale if 0.0 < inp.thrust_scale <= 1.0 else 1.0
+        t_max = eta_alloc * (T_max * scale)
         alloc = self.allocator.allocate(B_c, wrench, t_max, np.minimum(t_plan, t_max))
         if not alloc.ok:
             return self._hold(now_us, T_max, stopped, handled, joints)

@@ -12,7 +12,7 @@ lam - 1, is shared out:
 - horizontal acceleration g tan(tilt) and speed: fast enough only to stop within `stop_time_s`.
 
 The battery: a rotor's maximum thrust follows the pack voltage as the plant applies it,
-T_max (V / V_charged)^k (k = AERO.battery_thrust_exponent; V the measured pack voltage under
+T_max (V / V_charged)^k (m4.battery_thrust_scale; V the measured pack voltage under
 its present load, V_charged the full pack under the hover load, BAT_V_CHARGED per cell). Every
 rotor's bound scales by the same s, and the hover balance is linear in the thrusts, so lam
 scales by s exactly: no new search, only a new publication when the quantised s changes.
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightstack.lib.envelope.statics import best_hover
-from flightstack.model.m4 import AERO, M4Model
+from flightstack.model.m4 import M4Model, battery_thrust_scale
 from flightstack.topics import BatteryStatus, FlightEnvelope
 
 
@@ -44,20 +44,22 @@ class EnvelopeConfig:
     stop_time_s: float = 2.0  # a speed must be stoppable within this at the allowed deceleration
     tilt_search_rad: float = math.radians(10.0)  # body tilt the hover search may use
     full_articulation: bool = True
-    v_charged_cell: float = 4.06  # BAT_V_CHARGED: cell voltage at full charge under the hover load
-    battery_quantum: float = 0.01  # resolution of the battery thrust scale (rounded down)
-    battery_thrust_exponent: float = AERO.battery_thrust_exponent
+    v_charged_cell: float = 4.058  # BAT_V_CHARGED: cell voltage at full charge under the hover load
+    battery_quantum: float = 0.01  # resolution of the battery thrust scale
+
+
+def reachable_share(battery: BatteryStatus | None, v_charged_cell: float) -> float:
+    """The share of its rated thrust a rotor can reach at the measured pack voltage, as the
+    plant limits it (m4.battery_thrust_scale); 1 without a valid measurement."""
+    if battery is None or not (math.isfinite(battery.voltage_v) and battery.voltage_v > 0 and battery.cell_count > 0):
+        return 1.0
+    return battery_thrust_scale(battery.voltage_v, battery.cell_count * v_charged_cell)
 
 
 def battery_scale(battery: BatteryStatus | None, config: EnvelopeConfig) -> float:
-    """The share of the rated thrust a rotor can reach at the measured pack voltage, rounded
-    down to the quantum; 1 without a (valid) measurement."""
-    if battery is None or not (math.isfinite(battery.voltage_v) and battery.voltage_v > 0 and battery.cell_count > 0):
-        return 1.0
-    ratio = battery.voltage_v / (battery.cell_count * config.v_charged_cell)
-    s = min(1.0, ratio ** config.battery_thrust_exponent)
+    """reachable_share to the nearest quantum (the envelope is republished on its change)."""
     q = config.battery_quantum
-    return math.floor(s / q + 1e-9) * q
+    return round(reachable_share(battery, config.v_charged_cell) / q) * q
 
 
 class Envelope:

@@ -126,14 +126,18 @@ class EffectivenessEstimator:
         """Stop learning (on ground, disarmed): keep eta, forget the signal history."""
         self._reset_signal()
 
-    def propagate_motors(self, T_cmd: np.ndarray, dt_s: float) -> None:
-        """Advance the rotor-lag model by dt with command T_cmd held (the plant's ZOH)."""
+    def propagate_motors(self, T_cmd: np.ndarray, dt_s: float, thrust_scale: float = 1.0) -> None:
+        """Advance the rotor-lag model by dt with command T_cmd held (the plant's ZOH), each
+        rotor bounded by its maximum at the battery's present voltage (thrust_scale of the
+        rated one, m4.battery_thrust_scale): a rotor asked for more than the pack can give is
+        saturated, not failed."""
         T_cmd = np.asarray(T_cmd, dtype=float)
         if not math.isfinite(float(T_cmd.sum())):
             T_cmd = np.nan_to_num(T_cmd, nan=0.0)
-        T_cmd = np.minimum(np.maximum(T_cmd, 0.0), self.model.limits.thrust_max_N)
+        t_max = self.model.limits.thrust_max_N * thrust_scale
+        T_cmd = np.minimum(np.maximum(T_cmd, 0.0), t_max)
         a = 1.0 - math.exp(-dt_s / self._alpha_motor_tau)
-        self.T_applied = self.T_applied + a * (T_cmd - self.T_applied)
+        self.T_applied = np.minimum(self.T_applied + a * (T_cmd - self.T_applied), t_max)
 
     def _drag(self, term, v_air_B) -> np.ndarray:
         """The drag wrench (moment about the centre of mass, force; body axes) the model

@@ -46,6 +46,7 @@ class FailureDetectorInputs:
     motor_commands: list[tuple[int, np.ndarray]]  # (timestamp_us, T [4]) since the last tick
     armed: bool
     landed: bool = False
+    thrust_scale: float = 1.0  # each rotor's maximum / rated at the measured battery voltage
 
 
 class FailureDetector:
@@ -86,7 +87,7 @@ class FailureDetector:
                 break
         return np.zeros(N_ROTORS) if T is None else T
 
-    def _propagate_to(self, t_us: int) -> None:
+    def _propagate_to(self, t_us: int, scale: float = 1.0) -> None:
         if self._t_prop_us is None:
             self._t_prop_us = t_us
             return
@@ -94,10 +95,10 @@ class FailureDetector:
         # Split at command changes inside (t, t_us).
         for ts, _ in list(self._cmds):
             if t < ts < t_us:
-                self.estimator.propagate_motors(self._command_at(ts), (ts - t) * 1e-6)
+                self.estimator.propagate_motors(self._command_at(ts), (ts - t) * 1e-6, scale)
                 t = ts
         if t_us > t:
-            self.estimator.propagate_motors(self._command_at(t_us), (t_us - t) * 1e-6)
+            self.estimator.propagate_motors(self._command_at(t_us), (t_us - t) * 1e-6, scale)
         self._t_prop_us = t_us
         # Later queries are all after t_us: of the commands before it only the newest matters.
         cmds = self._cmds
@@ -135,6 +136,7 @@ class FailureDetector:
                 T = np.nan_to_num(T, nan=0.0)
             self._cmds.append((int(ts), T))
         st = inp.state
+        scale = float(inp.thrust_scale) if math.isfinite(inp.thrust_scale) and 0.0 < inp.thrust_scale <= 1.0 else 1.0
         sudden: list[SuddenLoss] = []
         v_air_B = None  # still air: the estimated velocity in body axes
         if st is not None and st.velocity_valid and all_finite(st.v_N, st.q_NB):
@@ -143,7 +145,7 @@ class FailureDetector:
             ts = int(imu.timestamp_sample_us)
             if self._t_imu_us is not None and ts <= self._t_imu_us:
                 continue
-            self._propagate_to(ts)
+            self._propagate_to(ts, scale)
             dt = (ts - self._t_imu_us) * 1e-6 if self._t_imu_us is not None else 0.0
             self._t_imu_us = ts
             usable = st is not None and all_finite(imu.accel_B, imu.gyro_B, st.phi, st.psi, st.phi_rate)

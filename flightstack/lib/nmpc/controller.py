@@ -130,11 +130,12 @@ class NmpcController:
     # ---- the tick ------------------------------------------------------------------------
     def step(self, now_us: int, state: VehicleState | None, reference: ReferenceTrajectory | None,
              effectiveness: np.ndarray | None = None, armed: bool = True,
-             applied_T: np.ndarray | None = None, landed: bool = False) -> NmpcPlan:
+             applied_T: np.ndarray | None = None, landed: bool = False, thrust_scale: float = 1.0) -> NmpcPlan:
         """applied_T: the thrust the NMPC should believe was delivered since the last tick
         (the allocation's, ControlAllocatorStatus.thrust_delivered_N), for the disturbance
         observer; default the plan's own. landed: ground contact, where the observer would integrate the ground's
-        reaction as a disturbance: it is reset instead."""
+        reaction as a disturbance: it is reset instead. thrust_scale: each rotor's reachable share of its
+        rated thrust at the measured battery voltage."""
         sample_us = state.timestamp_sample_us if state is not None else now_us
         if not armed:
             self.reset()
@@ -164,7 +165,7 @@ class NmpcController:
             eta = np.asarray(effectiveness, dtype=float)
             if eta.shape != (4,) or not np.all(np.isfinite(eta)):
                 eta = None  # a broken estimate is no information, not a reason to stop
-        lbu, ubu = self.ocp.input_bounds(eta)
+        lbu, ubu = self.ocp.input_bounds(eta, thrust_scale)
         Xref, Uref, Qw = self.ocp.reference(x0, href, ubu)
         if self.observer is not None:
             if landed:

@@ -101,22 +101,25 @@ class Ocp:
             self._xref0[:, L.psi] = config.posture_ref_rad
 
     # ---- per-tick data -------------------------------------------------------------------
-    def input_bounds(self, eta=None) -> tuple[np.ndarray, np.ndarray]:
-        """(lbu, ubu), read-only; the last answer is reused while eta repeats (per-tick cost)."""
-        key = None if eta is None else np.asarray(eta, dtype=float).tobytes()
+    def input_bounds(self, eta=None, thrust_scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """(lbu, ubu), read-only; the last answer is reused while eta and thrust_scale (each
+        rotor's reachable share of its rated thrust: the battery) repeat (per-tick cost)."""
+        scale = float(thrust_scale) if 0.0 < thrust_scale <= 1.0 else 1.0
+        key = (None if eta is None else np.asarray(eta, dtype=float).tobytes(), scale)
         if self._bounds_cache is None or self._bounds_cache[0] != key:
-            lb, ub = self._input_bounds(eta)
+            lb, ub = self._input_bounds(eta, scale)
             lb.flags.writeable = ub.flags.writeable = False
             self._bounds_cache = (key, lb, ub)
         return self._bounds_cache[1], self._bounds_cache[2]
 
-    def _input_bounds(self, eta) -> tuple[np.ndarray, np.ndarray]:
+    def _input_bounds(self, eta, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         cfg, L, lim = self.cfg, self.L, self.cfg.limits
         lb, ub = np.zeros(self.nu), np.zeros(self.nu)
-        tmax = np.full(N_ROTORS, lim.thrust_max_N)
+        t_max = lim.thrust_max_N * scale
+        tmax = np.full(N_ROTORS, t_max)
         if eta is not None and cfg.fault_info == "effectiveness":
             e = np.clip(np.asarray(eta, dtype=float), 0.0, 1.0)
-            tmax = np.where(e < cfg.dead_rotor_eta, 0.0, lim.thrust_max_N * e)
+            tmax = np.where(e < cfg.dead_rotor_eta, 0.0, t_max * e)
         lb[L.T], ub[L.T] = lim.thrust_min_N, np.maximum(tmax, lim.thrust_min_N)
         a = lim.joint_acc_max_rad_s2
         lb[L.phi_acc], ub[L.phi_acc] = -a, a

@@ -11,7 +11,7 @@ PARAMS = [
           "Share of the steady-flight tilt bound acos(1/thrust ratio) a flight task may use"),
     Param("M4_ENV_STOP_T", FLOAT, 2.0, 0.2, 20.0, "s",
           "Speed cap: what the allowed deceleration stops within this time"),
-    Param("BAT_V_CHARGED", FLOAT, 4.06, 3.0, 4.5, "V",
+    Param("BAT_V_CHARGED", FLOAT, 4.058, 3.0, 4.5, "V",
           "Cell voltage at full charge under the hover load, where a rotor gives its rated thrust "
           "(the envelope scales the reachable thrust by (V / V_charged)^2)"),
 ]

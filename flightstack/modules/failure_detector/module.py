@@ -2,12 +2,14 @@
 from __future__ import annotations
 
 from flightstack.bus import Bus
+from flightstack.lib.envelope.envelope import reachable_share
 from flightstack.lib.failure_detector.failure_detector import FailureDetector, FailureDetectorInputs
 from flightstack.model.m4 import M4Model
 from flightstack.modules.failure_detector.config import failure_detector_config
 from flightstack.params import ParamStore
-from flightstack.topics import (ActuatorMotors, ArmingState, FailureDetectorStatus, HomePosition, NavigatorStatus,
-                                SensorImu, StatusText, VehicleLandDetected, VehicleState, VehicleStatus)
+from flightstack.topics import (ActuatorMotors, ArmingState, BatteryStatus, FailureDetectorStatus, HomePosition,
+                                NavigatorStatus, SensorImu, StatusText, VehicleLandDetected, VehicleState,
+                                VehicleStatus)
 
 GROUND_CLEARANCE_M = 1.0  # below this height in a landing, contact forces may begin
 
@@ -16,7 +18,7 @@ class FailureDetectorModule:
     name = "failure_detector"
     rate_hz = 250.0
     reads = (SensorImu, ActuatorMotors, VehicleStatus, VehicleLandDetected, NavigatorStatus, VehicleState,
-             HomePosition)
+             HomePosition, BatteryStatus)
     writes = (FailureDetectorStatus, StatusText)
 
     def __init__(self, bus: Bus, params: ParamStore, model: M4Model, **opts):
@@ -48,7 +50,7 @@ class FailureDetectorModule:
             imu=list(self._imu.drain()), state=st,
             motor_commands=[(m.timestamp_us, m.T) for m in self._motors.drain()],
             armed=vs is not None and vs.arming_state == ArmingState.ARMED,
-            landed=bool(near_ground))
+            landed=bool(near_ground), thrust_scale=reachable_share(b.latest(BatteryStatus), float(self.params.get("BAT_V_CHARGED"))))
         status, texts = self.core.step(now_us, inp)
         b.publish(status)
         for t in texts:

@@ -4,16 +4,18 @@ from __future__ import annotations
 
 from flightstack.bus import Bus
 from flightstack.lib.allocation.mixer import Mixer, MixerInputs
+from flightstack.lib.envelope.envelope import reachable_share
 from flightstack.model.m4 import M4Model
 from flightstack.modules.mixer.config import mixer_config
 from flightstack.params import ParamStore
-from flightstack.topics import (ActuatorMotors, ArmingState, ControlAllocatorStatus, FailureDetectorStatus,
-                                JointCommand, NmpcPlan, VehicleLandDetected, VehicleState, VehicleStatus)
+from flightstack.topics import (ActuatorMotors, ArmingState, BatteryStatus, ControlAllocatorStatus,
+                                FailureDetectorStatus, JointCommand, NmpcPlan, VehicleLandDetected, VehicleState,
+                                VehicleStatus)
 
 class MixerModule:
     name = "mixer"
     rate_hz = 250.0
-    reads = (NmpcPlan, VehicleState, FailureDetectorStatus, VehicleStatus, VehicleLandDetected)
+    reads = (NmpcPlan, VehicleState, FailureDetectorStatus, VehicleStatus, VehicleLandDetected, BatteryStatus)
     writes = (ActuatorMotors, ControlAllocatorStatus, JointCommand)
 
     def __init__(self, bus: Bus, params: ParamStore, model: M4Model, **opts):
@@ -37,7 +39,8 @@ class MixerModule:
             armed=vs is not None and vs.arming_state == ArmingState.ARMED,
             plan=b.latest(NmpcPlan), state=b.latest(VehicleState),
             failure=b.latest(FailureDetectorStatus),
-            landed=bool(ld.landed) if ld is not None else False))
+            landed=bool(ld.landed) if ld is not None else False,
+            thrust_scale=reachable_share(b.latest(BatteryStatus), float(self.params.get("BAT_V_CHARGED")))))
         self.last = out
         b.publish(out.motors)
         b.publish(out.status)

@@ -17,15 +17,16 @@ from flightstack.bus import Bus
 from flightstack.lib.nmpc.controller import NmpcController
 from flightstack.model.m4 import M4Model
 from flightstack.modules.nmpc.config import nmpc_config
+from flightstack.lib.envelope.envelope import reachable_share
 from flightstack.params import ParamStore
-from flightstack.topics import (ArmingState, ControlAllocatorStatus, FailureDetectorStatus, NmpcPlan,
+from flightstack.topics import (ArmingState, BatteryStatus, ControlAllocatorStatus, FailureDetectorStatus, NmpcPlan,
                                 ReferenceTrajectory, VehicleLandDetected, VehicleState, VehicleStatus)
 
 class NmpcModule:
     name = "nmpc"
     rate_hz = 100.0
     reads = (VehicleState, ReferenceTrajectory, FailureDetectorStatus, VehicleStatus, ControlAllocatorStatus,
-             VehicleLandDetected)
+             VehicleLandDetected, BatteryStatus)
     writes = (NmpcPlan,)
 
     def __init__(self, bus: Bus, params: ParamStore, model: M4Model, **opts):
@@ -65,7 +66,10 @@ class NmpcModule:
             applied = alloc.thrust_delivered_N  # delivered, as the mixer believes it
         ld = b.latest(VehicleLandDetected)
         landed = ld is not None and (ld.landed or ld.maybe_landed)
+        # Each rotor's reachable thrust at the measured pack voltage bounds the plan.
+        share = reachable_share(b.latest(BatteryStatus), float(self.params.get("BAT_V_CHARGED")))
         plan = self.controller.step(now_us, b.latest(VehicleState), b.latest(ReferenceTrajectory),
-                                    fd.effectiveness if fd is not None else None, armed, applied, landed)
+                                    fd.effectiveness if fd is not None else None, armed, applied, landed,
+                                    thrust_scale=share)
         self.last_plan = plan
         b.publish(plan)
