@@ -32,9 +32,9 @@ class SimOptions:
     wind_N: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_std_m_s: float = 0.0  # Dryden turbulence, horizontal intensity
     # Plant aerodynamics (sitl.aero: body and rotor drag, turbulence, ground effect, rotor
-    # thrust limited by the battery). Off by default for now: with it on, the failure detector
-    # (whose model has no drag) flags intact rotors in the agile turns, and the sagging battery
-    # takes the 5 % thrust margin a one-rotor loss at 30 N leaves (docs/aerodynamics.md).
+    # thrust limited by the battery). Off by default: the sagging battery takes the 5 % thrust
+    # margin a complete loss at 30 N leaves, and those flights miss their criteria
+    # (docs/aerodynamics.md).
     aero: bool = False
     # With aero: each rotor's maximum thrust follows the pack voltage (rated at full charge).
     battery_thrust_limit: bool = True
@@ -52,6 +52,15 @@ class SimOptions:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
 
 
+def plant_matched_params(opts: SimOptions) -> dict[str, int]:
+    """The stack's model of the air set to the simulated plant's, as a SITL airframe's
+    parameters match its simulated vehicle (configuration, not a measurement): a plant without
+    aerodynamics has no drag to predict and no battery limit to plan for. Explicit params win."""
+    if not opts.aero:
+        return {"M4_FD_DRAG_EN": 0, "M4_NMPC_DRAG": 0, "M4_BAT_THR_EN": 0}
+    return {} if opts.battery_thrust_limit else {"M4_BAT_THR_EN": 0}
+
+
 class Simulation:
     def __init__(self, opts: SimOptions, edge: Callable[[int], None] | None = None):
         from sitl.battery import Battery
@@ -67,7 +76,7 @@ class Simulation:
         self.params = ParamStore.default(path=opts.param_file)
         self.params.set_many({"M4_ARTICULATION": ARTICULATIONS.index(opts.articulation),
                               "M4_CONFIG": CONFIGURATIONS.index(opts.config),
-                              "SIM_SPEED": opts.speed, **opts.params})
+                              "SIM_SPEED": opts.speed, **plant_matched_params(opts), **opts.params})
         # What replay must start from: every value that differs from its default.
         self.start_params = self.params.non_default()
         self.bus = Bus()

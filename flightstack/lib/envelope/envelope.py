@@ -46,6 +46,7 @@ class EnvelopeConfig:
     full_articulation: bool = True
     v_charged_cell: float = 4.058  # BAT_V_CHARGED: cell voltage at full charge under the hover load
     battery_quantum: float = 0.01  # resolution of the battery thrust scale
+    battery_thrust: bool = True  # M4_BAT_THR_EN: off, the rated thrust always
 
 
 def reachable_share(battery: BatteryStatus | None, v_charged_cell: float) -> float:
@@ -58,6 +59,8 @@ def reachable_share(battery: BatteryStatus | None, v_charged_cell: float) -> flo
 
 def battery_scale(battery: BatteryStatus | None, config: EnvelopeConfig) -> float:
     """reachable_share to the nearest quantum (the envelope is republished on its change)."""
+    if not config.battery_thrust:
+        return 1.0
     q = config.battery_quantum
     return round(reachable_share(battery, config.v_charged_cell) / q) * q
 

@@ -58,7 +58,7 @@ class EstimatorConfig:
     accel_noise_m_s2: float = 0.03
     raw_noise_scale: float = 2.0
     # Drag (flightstack.model.drag, AERO) taken out of the residual, from the estimated
-    # velocity in still air: without it, drag at speed reads as lost thrust (FD_DRAG_EN).
+    # velocity in still air: without it, drag at speed reads as lost thrust (M4_FD_DRAG_EN).
     drag: bool = True
 
 

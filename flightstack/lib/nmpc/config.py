@@ -56,8 +56,9 @@ class NmpcConfig:
     # not sit on a (degenerate) joint-limit constraint.
     posture_ref_rad: float = 0.05
     rk4_substeps: int = 1
-    # The ROM predicts body and rotor drag in still air (flightstack.model.drag).
-    rom_drag: bool = True
+    # The ROM predicts body and rotor drag in still air (flightstack.model.drag); off here (the
+    # thesis ROM), on in the flight stack (M4_NMPC_DRAG).
+    rom_drag: bool = False
     max_qp_iter: int = 12
     # Levenberg-Marquardt proximal weights on the SQP step (x, u): without them the full-step
     # Gauss-Newton iteration can 2-cycle on this non-convex problem; they leave its fixed

@@ -2,9 +2,9 @@
 from __future__ import annotations
 
 from flightstack.bus import Bus
-from flightstack.lib.envelope.envelope import reachable_share
 from flightstack.lib.failure_detector.failure_detector import FailureDetector, FailureDetectorInputs
 from flightstack.model.m4 import M4Model
+from flightstack.modules.envelope.config import battery_share
 from flightstack.modules.failure_detector.config import failure_detector_config
 from flightstack.params import ParamStore
 from flightstack.topics import (ActuatorMotors, ArmingState, BatteryStatus, FailureDetectorStatus, HomePosition,
@@ -50,7 +50,7 @@ class FailureDetectorModule:
             imu=list(self._imu.drain()), state=st,
             motor_commands=[(m.timestamp_us, m.T) for m in self._motors.drain()],
             armed=vs is not None and vs.arming_state == ArmingState.ARMED,
-            landed=bool(near_ground), thrust_scale=reachable_share(b.latest(BatteryStatus), float(self.params.get("BAT_V_CHARGED"))))
+            landed=bool(near_ground), thrust_scale=battery_share(self.params, b.latest(BatteryStatus)))
         status, texts = self.core.step(now_us, inp)
         b.publish(status)
         for t in texts:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from flightstack.bus import Bus
 from flightstack.lib.allocation.mixer import Mixer, MixerInputs
-from flightstack.lib.envelope.envelope import reachable_share
 from flightstack.model.m4 import M4Model
+from flightstack.modules.envelope.config import battery_share
 from flightstack.modules.mixer.config import mixer_config
 from flightstack.params import ParamStore
 from flightstack.topics import (ActuatorMotors, ArmingState, BatteryStatus, ControlAllocatorStatus,
@@ -40,7 +40,7 @@ class MixerModule:
             plan=b.latest(NmpcPlan), state=b.latest(VehicleState),
             failure=b.latest(FailureDetectorStatus),
             landed=bool(ld.landed) if ld is not None else False,
-            thrust_scale=reachable_share(b.latest(BatteryStatus), float(self.params.get("BAT_V_CHARGED")))))
+            thrust_scale=battery_share(self.params, b.latest(BatteryStatus))))
         self.last = out
         b.publish(out.motors)
         b.publish(out.status)

@@ -16,11 +16,11 @@ from __future__ import annotations
 from flightstack.bus import Bus
 from flightstack.lib.nmpc.controller import NmpcController
 from flightstack.model.m4 import M4Model
+from flightstack.modules.envelope.config import battery_share
 from flightstack.modules.nmpc.config import nmpc_config
-from flightstack.lib.envelope.envelope import reachable_share
 from flightstack.params import ParamStore
-from flightstack.topics import (ArmingState, BatteryStatus, ControlAllocatorStatus, FailureDetectorStatus, NmpcPlan,
-                                ReferenceTrajectory, VehicleLandDetected, VehicleState, VehicleStatus)
+from flightstack.topics import (ArmingState, BatteryStatus, ControlAllocatorStatus, FailureDetectorStatus,
+                                NmpcPlan, ReferenceTrajectory, VehicleLandDetected, VehicleState, VehicleStatus)
 
 class NmpcModule:
     name = "nmpc"
@@ -67,7 +67,7 @@ class NmpcModule:
         ld = b.latest(VehicleLandDetected)
         landed = ld is not None and (ld.landed or ld.maybe_landed)
         # Each rotor's reachable thrust at the measured pack voltage bounds the plan.
-        share = reachable_share(b.latest(BatteryStatus), float(self.params.get("BAT_V_CHARGED")))
+        share = battery_share(self.params, b.latest(BatteryStatus))
         plan = self.controller.step(now_us, b.latest(VehicleState), b.latest(ReferenceTrajectory),
                                     fd.effectiveness if fd is not None else None, armed, applied, landed,
                                     thrust_scale=share)

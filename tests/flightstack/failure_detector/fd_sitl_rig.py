@@ -90,7 +90,8 @@ class Rig:
 
         self.bus = bus = Bus()
         self.params = ParamStore.default()
-        self.params.set_many({"SYS_FAILURE_EN": 1, **(params or {})})
+        # The plant here has no aerodynamics (a test may add them): no drag to predict.
+        self.params.set_many({"SYS_FAILURE_EN": 1, "M4_FD_DRAG_EN": 0, **(params or {})})
         self.model = model
         rng = np.random.default_rng(seed)
         self.plant = Plant(model, "full", 0.001)
