@@ -74,6 +74,18 @@ def test_rom_predicts_the_plants_drag(plant, v_N):
     assert np.linalg.norm(out[False]) < 1e-9
 
 
+def test_sitl_sets_the_stacks_air_model_to_its_plant():
+    """Without plant aerodynamics the stack predicts no drag and no battery limit; with them,
+    both; the battery limit off alone turns only its part off."""
+    from sitl.sim import SimOptions, plant_matched_params
+    keys = ("M4_FD_DRAG_EN", "M4_NMPC_DRAG", "M4_BAT_THR_EN")
+    assert plant_matched_params(SimOptions()) == dict.fromkeys(keys, 0)
+    assert plant_matched_params(SimOptions(aero=True)) == {}
+    assert plant_matched_params(SimOptions(aero=True, battery_thrust_limit=False)) == {"M4_BAT_THR_EN": 0}
+    from flightstack.params import ParamStore
+    assert all(int(ParamStore.default().get(k)) == 1 for k in keys)  # a vehicle flies in air
+
+
 def test_dryden_turbulence_has_the_mil_spectrum_and_intensity():
     sigma, h, V, dt = 1.5, 5.0, 15.0, 0.02
     rng = np.random.default_rng(3)

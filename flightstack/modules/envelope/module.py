@@ -16,7 +16,7 @@ from flightstack.params import ParamStore
 from flightstack.topics import BatteryStatus, FailureDetectorStatus, FlightEnvelope, StatusText
 
 REPUBLISH_US = 1_000_000
-BATTERY_TEXT_US = 10_000_000
+BATTERY_TEXT_US = 3_000_000
 BATTERY_TEXT_MARGIN = 0.01  # a battery-only change of the margin worth telling, when degraded
 
 

@@ -62,18 +62,18 @@ def test_topic_and_statustext_carry_the_battery_limited_envelope():
     assert out[-1].degraded and out[-1].thrust_max_N < 29.5
     said = [t.text for t in texts.drain()]
     assert len(said) == 1 and f"rotor max {out[-1].thrust_max_N:.1f} N" in said[0], said
-    # The pack drains under the load: the topic follows at once, the text at most every 10 s.
+    # The pack drains under the load: the topic follows at once, the text at most every 3 s.
     for k, rem in enumerate((0.6, 0.4, 0.2)):
-        t = 1_000_000 * (k + 1)
+        t = 500_000 * (k + 1)
         bus.publish(BatteryStatus(t, **_fields(_pack([29.4, 29.4, 3.5, 0.0], remaining=rem))))
         mod.update(t)
     after = list(envs.drain())
     assert after and after[-1].thrust_max_N < out[-1].thrust_max_N - 1.0
     assert list(texts.drain()) == []
-    mod.update(12_000_000)
-    bus.publish(BatteryStatus(12_000_000, **_fields(_pack([29.4, 29.4, 3.5, 0.0], remaining=0.1))))
-    mod.update(12_000_000)
-    assert len(list(texts.drain())) == 1
+    bus.publish(BatteryStatus(3_100_000, **_fields(_pack([29.4, 29.4, 3.5, 0.0], remaining=0.1))))
+    mod.update(3_100_000)
+    said = [t.text for t in texts.drain()]
+    assert len(said) == 1 and "rotor max" in said[0], said
 
 
 def _fields(b: BatteryStatus) -> dict:
