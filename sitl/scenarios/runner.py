@@ -73,7 +73,8 @@ def run_scenario(scn: Scenario, out_dir: str | None = None, progress: bool = Fal
     params = {"SYS_FAILURE_EN": 1, "MIS_TAKEOFF_ALT": scn.takeoff_alt_m, **scn.params}
     opts = SimOptions(articulation=scn.articulation, config=scn.config, seed=scn.seed,
                       truth_state=scn.truth_state, noise_scale=scn.sensor_noise_scale,
-                      wind_N=scn.wind_N, gust_std_m_s=scn.gust_std_m_s, aero=scn.aero, params=params, profile=profile,
+                      wind_N=scn.wind_N, gust_std_m_s=scn.gust_std_m_s, aero=scn.aero,
+                      battery_thrust_limit=scn.battery_limit, params=params, profile=profile,
                       journal_path=os.path.join(out_dir, "inputs.jsonl") if out_dir else None)
     sim = Simulation(opts)
     if on_sim is not None:
