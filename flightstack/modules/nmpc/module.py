@@ -16,16 +16,17 @@ from __future__ import annotations
 from flightstack.bus import Bus
 from flightstack.lib.nmpc.controller import NmpcController
 from flightstack.model.m4 import M4Model
+from flightstack.modules.envelope.config import battery_share
 from flightstack.modules.nmpc.config import nmpc_config
 from flightstack.params import ParamStore
-from flightstack.topics import (ArmingState, ControlAllocatorStatus, FailureDetectorStatus, NmpcPlan,
-                                ReferenceTrajectory, VehicleLandDetected, VehicleState, VehicleStatus)
+from flightstack.topics import (ArmingState, BatteryStatus, ControlAllocatorStatus, FailureDetectorStatus,
+                                NmpcPlan, ReferenceTrajectory, VehicleLandDetected, VehicleState, VehicleStatus)
 
 class NmpcModule:
     name = "nmpc"
     rate_hz = 100.0
     reads = (VehicleState, ReferenceTrajectory, FailureDetectorStatus, VehicleStatus, ControlAllocatorStatus,
-             VehicleLandDetected)
+             VehicleLandDetected, BatteryStatus)
     writes = (NmpcPlan,)
 
     def __init__(self, bus: Bus, params: ParamStore, model: M4Model, **opts):
@@ -65,7 +66,10 @@ class NmpcModule:
             applied = alloc.thrust_delivered_N  # delivered, as the mixer believes it
         ld = b.latest(VehicleLandDetected)
         landed = ld is not None and (ld.landed or ld.maybe_landed)
+        # Each rotor's reachable thrust at the measured pack voltage bounds the plan.
+        share = battery_share(self.params, b.latest(BatteryStatus))
         plan = self.controller.step(now_us, b.latest(VehicleState), b.latest(ReferenceTrajectory),
-                                    fd.effectiveness if fd is not None else None, armed, applied, landed)
+                                    fd.effectiveness if fd is not None else None, armed, applied, landed,
+                                    thrust_scale=share)
         self.last_plan = plan
         b.publish(plan)
