@@ -198,7 +198,7 @@ class ControlAllocator:
                 # answer, and the box QP has nothing to decide (the usual tick).
                 return self._answer(B, wrench, t_max, t_unc, False, True, 0, "unconstrained")
             removed = t_max <= 0.0
-            if removed.any():
+            if removed.any() and not removed.all():
                 # Removed rotors sit at 0; if the others' optimum is clear of their bounds
                 # it is the answer (the refinement's first active set, solved directly).
                 t = self._solve_fixed(G, h, GtG, Gth, t_pref, removed)

@@ -105,6 +105,17 @@ def test_removed_rotor_keeps_roll_pitch_and_thrust():
     assert not a.saturated[3]  # a removed rotor is not "saturated"
 
 
+def test_every_rotor_removed_gives_zero_thrust_and_keeps_allocating():
+    # Two adjacent losses with the battery sagging can leave no rotor usable: the tick must
+    # still answer (all zero, the whole demand unallocated), and the next one recover.
+    alloc = ControlAllocator()
+    a = alloc.allocate(B_NOM, HOVER, np.zeros(4), np.full(4, MD.hover_thrust_N))
+    assert a.ok and np.array_equal(a.t, np.zeros(4))
+    np.testing.assert_allclose(a.unallocated, HOVER)
+    b = alloc.allocate(B_NOM, HOVER, np.full(4, T_MAX), np.full(4, MD.hover_thrust_N))
+    np.testing.assert_allclose(b.t, MD.weight_N / 4, rtol=1e-6)
+
+
 def test_agile_limits_allow_more_thrust():
     md = NOMINAL.with_limits(AGILE)
     alloc = ControlAllocator()
