@@ -68,11 +68,11 @@ def statics_flyable(config: str, rotor: int, fraction: float, airspeed: float, c
                     battery: bool = False, _cache: dict = {}) -> bool:  # noqa: B006  (memo of the hover search)
     """Whether the best static hover (lib/envelope) with `fraction` of `rotor` lost keeps more
     thrust than the phase needs. battery=True: each rotor's maximum follows the plant's battery
-    as sitl.aero applies it, T_max (V / V_rated)^2, at the pack voltage under that hover's own
+    as sitl.aero applies it (m4.battery_thrust_scale), at the pack voltage under that hover's own
     load on a full pack (the statics alone assume the rated thrust)."""
     from flightstack.lib.envelope.envelope import Envelope
     from flightstack.lib.envelope.statics import best_hover
-    from flightstack.model.m4 import AGILE, FAULT_TOLERANT, N_ROTORS, NOMINAL
+    from flightstack.model.m4 import AGILE, FAULT_TOLERANT, N_ROTORS, NOMINAL, battery_thrust_scale
     from sitl.battery import Battery
     key = (config, rotor, round(fraction, 3))
     if key not in _cache:
@@ -84,7 +84,7 @@ def statics_flyable(config: str, rotor: int, fraction: float, airspeed: float, c
         bat = Battery()
         v_rated = bat.terminal_v(bat.current_a(np.full(N_ROTORS, model.weight_N / N_ROTORS)), remaining=1.0)
         v = bat.terminal_v(bat.current_a(h.T_N), remaining=1.0)
-        _cache[key] = (h.thrust_ratio, h.thrust_ratio * min(1.0, (v / v_rated) ** 2))
+        _cache[key] = (h.thrust_ratio, h.thrust_ratio * battery_thrust_scale(v, v_rated))
     lam = _cache[key][1 if battery else 0]
     return lam > thrust_needed(airspeed, climb, 3 if fraction >= 0.99 else 4)
 
