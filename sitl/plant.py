@@ -33,6 +33,7 @@ from pybullet_utils import bullet_client
 from flightstack.model.m4 import LEG_FORE, LEG_SIDE, N_ROTORS, NOMINAL, SPIN, M4Model
 from flightstack.topics import GroundTruth
 from sitl import frames
+from sitl.topic_build import frozen_builder
 from sitl.urdf import ARTICULATIONS, write_urdf
 
 GROUND_FRICTION = 0.6
@@ -41,6 +42,8 @@ GROUND_FRICTION = 0.6
 # (torque-limited); kp 0.5 halves a tracking error per step.
 JOINT_KP = 0.5
 JOINT_KD = 1.0
+
+_new_truth = frozen_builder(GroundTruth)  # built every step: skips the 13-field __init__
 
 # Rotor links have their inertial frame at the link origin, so getLinkState's COM pose
 # (entries 0, 1; double precision, unlike entries 4, 5) is the rotor pose.
@@ -269,10 +272,11 @@ class Plant:
 
     def _send_joint_targets(self) -> None:
         n = self._nj
+        # Positional: (body, joints, mode, targetPositions, targetVelocities, forces,
+        # positionGains, velocityGains, client).
         pybullet.setJointMotorControlArray(
-            self.robot, self.joint_idx, pybullet.POSITION_CONTROL, physicsClientId=self._cid,
-            targetPositions=self._ref_start[:n], targetVelocities=self._ref_rate[:n],
-            forces=self._forces, positionGains=self._kp, velocityGains=self._kd)
+            self.robot, self.joint_idx, pybullet.POSITION_CONTROL, self._ref_start[:n],
+            self._ref_rate[:n], self._forces, self._kp, self._kd, self._cid)
         # pybullet keeps motor targets: at rest they need not be sent again.
         self._targets_static = not any(self._ref_rate)
 
@@ -280,10 +284,13 @@ class Plant:
         pb, cid, robot = pybullet, self._cid, self.robot
         alpha, eff, T, Tc, kT = self._alpha, self._eff, self._T, self._T_cmd, self._kT
         WORLD = pybullet.WORLD_FRAME
-        states = pb.getLinkStates(robot, self.rotor_idx, 1, physicsClientId=cid)
+        # The per-step calls pass every argument positionally: keyword parsing in pybullet's
+        # C layer costs ~0.5-2 us per call. Link states: (body, links, computeLinkVelocity,
+        # computeForwardKinematics, client); the poses are the ones stepSimulation left.
+        states = pb.getLinkStates(robot, self.rotor_idx, 0, 0, cid)
         if self._state_cache is None:
-            self._state_cache = (pb.getBasePositionAndOrientation(robot, physicsClientId=cid)
-                                 + pb.getBaseVelocity(robot, physicsClientId=cid))
+            self._state_cache = (pb.getBasePositionAndOrientation(robot, cid)
+                                 + pb.getBaseVelocity(robot, cid))
         pos, _, v, w = self._state_cache
         g = -self._gamma
         # The rotors' reaction moments are pure couples: on the servo-held legs they reach
@@ -297,24 +304,23 @@ class Plant:
             if Ti > 0.0:
                 st = states[i]
                 nx, ny, nz = frames.z_axis_xyzw(st[1])
-                pb.applyExternalForce(robot, self.rotor_idx[i], (Ti * nx, Ti * ny, Ti * nz), st[0], WORLD,
-                                      physicsClientId=cid)
+                pb.applyExternalForce(robot, self.rotor_idx[i], (Ti * nx, Ti * ny, Ti * nz), st[0], WORLD, cid)
                 m = kT[i] * Ti
                 mx += m * nx
                 my += m * ny
                 mz += m * nz
-        pb.applyExternalTorque(robot, -1, (mx, my, mz), WORLD, physicsClientId=cid)
+        pb.applyExternalTorque(robot, -1, (mx, my, mz), WORLD, cid)
         if self.drag_coeff > 0.0:
             wx, wy, wz = self._wind_W
             rx, ry, rz = v[0] - wx, v[1] - wy, v[2] - wz
             c = -self.drag_coeff * math.sqrt(rx * rx + ry * ry + rz * rz)
-            pb.applyExternalForce(robot, -1, (c * rx, c * ry, c * rz), pos, WORLD, physicsClientId=cid)
+            pb.applyExternalForce(robot, -1, (c * rx, c * ry, c * rz), pos, WORLD, cid)
         # pybullet's motor reaches p_target + v_target*dt at the end of the step, so the
         # position target is the reference at the start of the step.
         self._ref_start[:] = self._ref
         if self._integrate_joints() or not self._targets_static:
             self._send_joint_targets()
-        pb.stepSimulation(physicsClientId=cid)
+        pb.stepSimulation(cid)
         self._v_prev_W = v
         self._steps += 1
         self._truth_cache = None
@@ -330,27 +336,32 @@ class Plant:
         if self._truth_cache is not None:
             return self._truth_cache
         pb, cid, robot = pybullet, self._cid, self.robot
-        pos, q_W = pb.getBasePositionAndOrientation(robot, physicsClientId=cid)
-        v, w = pb.getBaseVelocity(robot, physicsClientId=cid)
+        pos, q_W = pb.getBasePositionAndOrientation(robot, cid)
+        v, w = pb.getBaseVelocity(robot, cid)
         self._state_cache = (pos, q_W, v, w)
         inv_dt = 1.0 / self.dt_s
         vp = self._v_prev_W
-        js = pb.getJointStates(robot, self.joint_idx, physicsClientId=cid)
+        js = pb.getJointStates(robot, self.joint_idx, cid)
         T, eff = self._T, self._eff
-        # One allocation, sliced into the fields.
-        a = np.array(frames.base_state_w_to_n(pos, q_W, v, w)
-                     + frames.vec_w_to_n_list(((v[0] - vp[0]) * inv_dt, (v[1] - vp[1]) * inv_dt,
-                                               (v[2] - vp[2]) * inv_dt))
-                     + [s[0] for s in js] + self._zeros_psi + [s[1] for s in js] + self._zeros_psi
-                     + [T[0] * eff[0], T[1] * eff[1], T[2] * eff[2], T[3] * eff[3]] + eff)
-        self._truth_cache = GroundTruth(
+        # One float list -> one array, sliced into the fields (each += extends in place).
+        x = frames.base_state_w_to_n(pos, q_W, v, w)
+        x += ((v[0] - vp[0]) * inv_dt, -((v[1] - vp[1]) * inv_dt), -((v[2] - vp[2]) * inv_dt))  # a_N
+        x += [s[0] for s in js]
+        x += self._zeros_psi
+        x += [s[1] for s in js]
+        x += self._zeros_psi
+        x += (T[0] * eff[0], T[1] * eff[1], T[2] * eff[2], T[3] * eff[3])
+        x += eff
+        a = np.array(x)
+        self._truth_cache = _new_truth((
             self._steps * self.dt_us, a[0:3], a[3:6], a[6:10], a[10:13], a[13:16],
             a[16:20], a[20:24], a[24:28], a[28:32], a[32:36], a[36:40],
-            pos[2] < self._contact_height and self.in_contact())
+            pos[2] < self._contact_height and self.in_contact()))
         return self._truth_cache
 
     def in_contact(self) -> bool:
-        return len(pybullet.getContactPoints(self.robot, self.plane, physicsClientId=self._cid)) > 0
+        # Positional: (bodyA, bodyB, linkA, linkB, client); -2 = any link.
+        return len(pybullet.getContactPoints(self.robot, self.plane, -2, -2, self._cid)) > 0
 
     def joint_reference(self) -> tuple[np.ndarray, np.ndarray]:
         """The servo reference (angles [8] = phi then psi, rates [8])."""

@@ -21,6 +21,10 @@ import numpy as np
 
 from flightstack.lib.geo import LocalProjection
 from flightstack.topics import GroundTruth, JointEncoders, SensorBaro, SensorGps, SensorImu, SensorMag
+from sitl.topic_build import frozen_builder
+
+_new_imu = frozen_builder(SensorImu)  # 250 Hz each: skip the dataclass __init__
+_new_encoders = frozen_builder(JointEncoders)
 
 SENSORS = ("imu", "gps", "baro", "mag", "encoders")
 FAILABLE = ("gyro", "accel", "imu", "gps", "baro", "mag", "encoders")
@@ -96,8 +100,9 @@ class SensorSuite:
         self.failed: set[str] = set()
         self._gps_outlier: np.ndarray | None = None
         r = self.rng
-        self.gyro_bias_B = r.standard_normal(3) * c.gyro_bias_init_rad_s * s
-        self.accel_bias_B = r.standard_normal(3) * c.accel_bias_init_m_s2 * s
+        # Biases as float lists: the IMU's 250 Hz path is plain-float arithmetic.
+        self._gyro_bias = (r.standard_normal(3) * c.gyro_bias_init_rad_s * s).tolist()
+        self._accel_bias = (r.standard_normal(3) * c.accel_bias_init_m_s2 * s).tolist()
         self.baro_bias_m = float(r.standard_normal()) * c.baro_bias_init_m * s
         self._mag_N = np.asarray(c.mag_field_N, dtype=float)
         self._g_N = np.array([0.0, 0.0, c.g])
@@ -106,11 +111,22 @@ class SensorSuite:
         self._imu_sum_s = 0.0
         self._imu_clip = 0
         self._imu_last_us: int | None = None
+        self._g, self._accel_range, self._gyro_range = c.g, c.accel_range_m_s2, c.gyro_range_rad_s
         # Noise std vectors: IMU [accel white, gyro white, gyro walk, accel walk] (walk per
         # sqrt(s)); encoders [angles, rates].
         self._imu_sigma = s * np.array([c.accel_noise_m_s2] * 3 + [c.gyro_noise_rad_s] * 3
                                        + [c.gyro_bias_rw_rad_s] * 3 + [c.accel_bias_rw_m_s2] * 3)
         self._enc_sigma = s * np.array([c.encoder_noise_rad] * 8 + [c.encoder_rate_noise_rad_s] * 8)
+
+    @property
+    def gyro_bias_B(self) -> np.ndarray:
+        """The gyro's true bias now, rad/s (a copy)."""
+        return np.array(self._gyro_bias)
+
+    @property
+    def accel_bias_B(self) -> np.ndarray:
+        """The accelerometer's true bias now, m/s^2 (a copy)."""
+        return np.array(self._accel_bias)
 
     # ---- failures -----------------------------------------------------------------------
     def set_failed(self, sensor: str, failed: bool = True) -> None:
@@ -177,11 +193,10 @@ class SensorSuite:
         if last is None or now_us <= last:
             return
         dt = (now_us - last) * 1e-6
-        c = self.config
         ax, ay, az = t.a_N.tolist()
-        fx, fy, fz = _rotate_inv(t.q_NB.tolist(), (ax, ay, az - c.g))
+        fx, fy, fz = _rotate_inv(t.q_NB.tolist(), (ax, ay, az - self._g))
         wx, wy, wz = t.w_B.tolist()
-        fr, wr = c.accel_range_m_s2, c.gyro_range_rad_s
+        fr, wr = self._accel_range, self._gyro_range
         if not (-fr <= fx <= fr and -fr <= fy <= fr and -fr <= fz <= fr):
             for i, x in enumerate((fx, fy, fz)):
                 if not -fr <= x <= fr:
@@ -198,21 +213,21 @@ class SensorSuite:
         acc[5] += wz * dt
         self._imu_sum_s += dt
 
-    def _imu_mean(self, t: GroundTruth) -> tuple[np.ndarray, np.ndarray, int]:
-        """(specific force, rate, clipping) over the interval; the truth itself when there
-        is no interval yet (the first sample)."""
+    def _imu_mean(self, t: GroundTruth) -> tuple[list, int]:
+        """(specific force and rate [6] as floats, clipping) over the interval; the truth
+        itself when there is no interval yet (the first sample)."""
         c = self.config
         if self._imu_sum_s > 0.0:
             k = 1.0 / self._imu_sum_s
-            a, clip = np.array(self._imu_sum) * k, self._imu_clip
+            a, clip = [x * k for x in self._imu_sum], self._imu_clip
         else:
             ax, ay, az = t.a_N.tolist()
             f = np.array(_rotate_inv(t.q_NB.tolist(), (ax, ay, az - c.g)))
             clip = sum(1 << i for i in range(3) if abs(f[i]) > c.accel_range_m_s2)
             a = np.concatenate((np.clip(f, -c.accel_range_m_s2, c.accel_range_m_s2),
-                                np.clip(t.w_B, -c.gyro_range_rad_s, c.gyro_range_rad_s)))
+                                np.clip(t.w_B, -c.gyro_range_rad_s, c.gyro_range_rad_s))).tolist()
         self._imu_sum, self._imu_sum_s, self._imu_clip = [0.0] * 6, 0.0, 0
-        return a[0:3], a[3:6], clip
+        return a, clip
 
     def _walk(self, name: str, now_us: int) -> float:
         """sqrt(dt) since this sensor's last sample, for its bias random walk."""
@@ -224,18 +239,20 @@ class SensorSuite:
         c, s, r = self.config, self.config.scale, self.rng
         if name == "imu":
             sq = self._walk(name, now_us)
-            n = r.standard_normal(12) * self._imu_sigma
+            n = (r.standard_normal(12) * self._imu_sigma).tolist()
+            gb, ab = self._gyro_bias, self._accel_bias
             if sq:
-                self.gyro_bias_B += n[6:9] * sq
-                self.accel_bias_B += n[9:12] * sq
-            accel, gyro, clip = self._imu_mean(t)
-            accel += self.accel_bias_B
-            accel += n[0:3]
-            return SensorImu(now_us, now_us, accel, gyro + self.gyro_bias_B + n[3:6], clip)
+                for i in range(3):
+                    gb[i] += n[6 + i] * sq
+                    ab[i] += n[9 + i] * sq
+            m, clip = self._imu_mean(t)  # accel, gyro
+            x = np.array([m[0] + ab[0] + n[0], m[1] + ab[1] + n[1], m[2] + ab[2] + n[2],
+                          m[3] + gb[0] + n[3], m[4] + gb[1] + n[4], m[5] + gb[2] + n[5]])
+            return _new_imu((now_us, now_us, x[0:3], x[3:6], clip))
         if name == "encoders":
             x = np.concatenate((t.phi, t.psi, t.phi_rate, t.psi_rate))
             x += r.standard_normal(16) * self._enc_sigma
-            return JointEncoders(now_us, now_us, x[0:4], x[4:8], x[8:12], x[12:16])
+            return _new_encoders((now_us, now_us, x[0:4], x[4:8], x[8:12], x[12:16]))
         if name == "baro":
             sq = self._walk(name, now_us) * s
             n = r.standard_normal(2)
