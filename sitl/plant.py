@@ -80,6 +80,7 @@ class Plant:
         self.full = articulation == "full"
         self.dt_s = float(dt_s)
         self.dt_us = int(round(dt_s * 1e6))
+        self._inv_dt = 1.0 / self.dt_s
         self.drag_coeff = float(drag_coeff)
         self.aero = None  # sitl.aero.Aerodynamics: drag, turbulence, ground effect, battery limit
         self._wind_W = (0.0, 0.0, 0.0)
@@ -283,11 +284,11 @@ class Plant:
     def step(self) -> None:
         pb, cid, robot = pybullet, self._cid, self.robot
         alpha, eff, T, Tc, kT = self._alpha, self._eff, self._T, self._T_cmd, self._kT
-        WORLD = pybullet.WORLD_FRAME
+        WORLD, ridx, z_axis = pybullet.WORLD_FRAME, self.rotor_idx, frames.z_axis_xyzw
         # The per-step calls pass every argument positionally: keyword parsing in pybullet's
         # C layer costs ~0.5-2 us per call. Link states: (body, links, computeLinkVelocity,
         # computeForwardKinematics, client); the poses are the ones stepSimulation left.
-        states = pb.getLinkStates(robot, self.rotor_idx, 0, 0, cid)
+        states = pb.getLinkStates(robot, ridx, 0, 0, cid)
         if self._state_cache is None:
             self._state_cache = (pb.getBasePositionAndOrientation(robot, cid)
                                  + pb.getBaseVelocity(robot, cid))
@@ -303,8 +304,8 @@ class Plant:
             Ti = T[i] * eff[i]
             if Ti > 0.0:
                 st = states[i]
-                nx, ny, nz = frames.z_axis_xyzw(st[1])
-                pb.applyExternalForce(robot, self.rotor_idx[i], (Ti * nx, Ti * ny, Ti * nz), st[0], WORLD, cid)
+                nx, ny, nz = z_axis(st[1])
+                pb.applyExternalForce(robot, ridx[i], (Ti * nx, Ti * ny, Ti * nz), st[0], WORLD, cid)
                 m = kT[i] * Ti
                 mx += m * nx
                 my += m * ny
@@ -339,7 +340,7 @@ class Plant:
         pos, q_W = pb.getBasePositionAndOrientation(robot, cid)
         v, w = pb.getBaseVelocity(robot, cid)
         self._state_cache = (pos, q_W, v, w)
-        inv_dt = 1.0 / self.dt_s
+        inv_dt = self._inv_dt
         vp = self._v_prev_W
         js = pb.getJointStates(robot, self.joint_idx, cid)
         T, eff = self._T, self._eff

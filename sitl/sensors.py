@@ -156,10 +156,10 @@ class SensorSuite:
         self._integrate_imu(now_us, truth)
         if now_us < self._next_due:
             return []
-        nxt = self._next_us
+        nxt, failed = self._next_us, self.failed
         for name in SENSORS:
             if now_us >= nxt[name]:
-                if not self._off(name):
+                if not failed or not self._off(name):
                     msg = self._measure(name, now_us, truth)
                     self._pending.append((now_us + self._latency_us[name], self._seq, msg))
                     self._seq += 1
@@ -177,11 +177,11 @@ class SensorSuite:
                     pend.clear()
                 else:
                     self._pending = pend = deque(item for item in pend if item[0] > now_us)
-                ready.sort(key=lambda it: (it[0], it[1]))
+                ready.sort()  # by (delivery, seq): seq is unique, so messages are never compared
                 out = [_with_delivery(m, t) for t, _, m in ready]
         due = min(nxt.values())
         if pend:
-            due = min(due, min(item[0] for item in pend))
+            due = min(due, min(pend)[0])
         self._next_due = due
         return out
 
