@@ -54,6 +54,10 @@ SIDE_PAIRS = tuple(
     for s in (-1, +1))
 
 
+def _floats(x):  # Python floats compare and convert ~5x faster than numpy scalars (250 Hz inputs)
+    return x.tolist() if isinstance(x, np.ndarray) else x
+
+
 def _connect_quietly() -> bullet_client.BulletClient:
     """A DIRECT client without pybullet's "argv[0]=" line on stdout (it would corrupt the
     CLI's JSON output)."""
@@ -80,7 +84,6 @@ class Plant:
         self.full = articulation == "full"
         self.dt_s = float(dt_s)
         self.dt_us = int(round(dt_s * 1e6))
-        self._inv_dt = 1.0 / self.dt_s
         self.drag_coeff = float(drag_coeff)
         self.aero = None  # sitl.aero.Aerodynamics: drag, turbulence, ground effect, battery limit
         self._wind_W = (0.0, 0.0, 0.0)
@@ -196,13 +199,13 @@ class Plant:
         """Commanded thrust per rotor, N; NaN = stopped."""
         tmax = self._tmax
         self._T_cmd = [0.0 if t != t else (0.0 if t < 0.0 else (tmax if t > tmax else float(t)))
-                       for t in T_cmd_N]
+                       for t in _floats(T_cmd_N)]
 
     def set_joint_accelerations(self, phi_acc, psi_acc=None) -> None:
         """Joint reference accelerations, rad/s^2, held until changed (NaN -> 0)."""
-        acc = [float(a) if a == a else 0.0 for a in phi_acc]
+        acc = [float(a) if a == a else 0.0 for a in _floats(phi_acc)]
         if self.full and psi_acc is not None:
-            acc += [float(a) if a == a else 0.0 for a in psi_acc]
+            acc += [float(a) if a == a else 0.0 for a in _floats(psi_acc)]
         else:
             acc += [0.0] * 4
         self._acc = acc
@@ -272,9 +275,7 @@ class Plant:
         return True
 
     def _send_joint_targets(self) -> None:
-        n = self._nj
-        # Positional: (body, joints, mode, targetPositions, targetVelocities, forces,
-        # positionGains, velocityGains, client).
+        n = self._nj  # positional: (body, joints, mode, positions, velocities, forces, kp, kd, client)
         pybullet.setJointMotorControlArray(
             self.robot, self.joint_idx, pybullet.POSITION_CONTROL, self._ref_start[:n],
             self._ref_rate[:n], self._forces, self._kp, self._kd, self._cid)
@@ -285,9 +286,8 @@ class Plant:
         pb, cid, robot = pybullet, self._cid, self.robot
         alpha, eff, T, Tc, kT = self._alpha, self._eff, self._T, self._T_cmd, self._kT
         WORLD, ridx, z_axis = pybullet.WORLD_FRAME, self.rotor_idx, frames.z_axis_xyzw
-        # The per-step calls pass every argument positionally: keyword parsing in pybullet's
-        # C layer costs ~0.5-2 us per call. Link states: (body, links, computeLinkVelocity,
-        # computeForwardKinematics, client); the poses are the ones stepSimulation left.
+        # All arguments positional (pybullet's keyword parsing costs 0.5-2 us a call). Link
+        # states: (body, links, computeLinkVelocity, computeForwardKinematics, client).
         states = pb.getLinkStates(robot, ridx, 0, 0, cid)
         if self._state_cache is None:
             self._state_cache = (pb.getBasePositionAndOrientation(robot, cid)
@@ -340,19 +340,16 @@ class Plant:
         pos, q_W = pb.getBasePositionAndOrientation(robot, cid)
         v, w = pb.getBaseVelocity(robot, cid)
         self._state_cache = (pos, q_W, v, w)
-        inv_dt = self._inv_dt
+        inv_dt = 1.0 / self.dt_s
         vp = self._v_prev_W
         js = pb.getJointStates(robot, self.joint_idx, cid)
         T, eff = self._T, self._eff
         # One float list -> one array, sliced into the fields (each += extends in place).
         x = frames.base_state_w_to_n(pos, q_W, v, w)
         x += ((v[0] - vp[0]) * inv_dt, -((v[1] - vp[1]) * inv_dt), -((v[2] - vp[2]) * inv_dt))  # a_N
-        x += [s[0] for s in js]
-        x += self._zeros_psi
-        x += [s[1] for s in js]
-        x += self._zeros_psi
-        x += (T[0] * eff[0], T[1] * eff[1], T[2] * eff[2], T[3] * eff[3])
-        x += eff
+        x += [s[0] for s in js] + self._zeros_psi
+        x += [s[1] for s in js] + self._zeros_psi
+        x += [T[0] * eff[0], T[1] * eff[1], T[2] * eff[2], T[3] * eff[3]] + eff
         a = np.array(x)
         self._truth_cache = _new_truth((
             self._steps * self.dt_us, a[0:3], a[3:6], a[6:10], a[10:13], a[13:16],
@@ -361,8 +358,7 @@ class Plant:
         return self._truth_cache
 
     def in_contact(self) -> bool:
-        # Positional: (bodyA, bodyB, linkA, linkB, client); -2 = any link.
-        return len(pybullet.getContactPoints(self.robot, self.plane, -2, -2, self._cid)) > 0
+        return len(pybullet.getContactPoints(self.robot, self.plane, -2, -2, self._cid)) > 0  # -2: any link
 
     def joint_reference(self) -> tuple[np.ndarray, np.ndarray]:
         """The servo reference (angles [8] = phi then psi, rates [8])."""
