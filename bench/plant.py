@@ -5,6 +5,11 @@ bare: a Plant's pybullet world (same URDF, ground, joint motors), stepSimulation
 full: Plant.step() + Plant.truth() + SensorSuite.sample() every 1 kHz tick (hover thrust,
 joints moving), as the
 lockstep runner does. Both in the same run, 5 s of simulated time each.
+
+bare is the easy case for pybullet itself: falling freely, the servo joints carry no load
+and Bullet's constraint solver stops after 1 iteration; with the rotors' thrust on the legs
+it takes ~14, so stepSimulation alone costs ~1.3-1.5x bare inside the full loop. That
+physics, plus the seven pybullet reads and writes a step needs, is most of `ratio`.
 """
 from __future__ import annotations
 
