@@ -80,7 +80,9 @@ class Navigator:
 
     def _apply_envelope(self, env: FlightEnvelope | None) -> bool:
         """Cap the limits by a changed envelope; True when the flown plan must be remade."""
-        key = tuple(np.asarray(env.effectiveness).tolist()) if env is not None and env.degraded else None
+        # The verdict and the battery: a sagging pack shrinks the envelope with no new loss.
+        key = ((tuple(np.asarray(env.effectiveness).tolist()), env.thrust_max_N, env.climb_max_m_s,
+                env.speed_max_m_s) if env is not None and env.degraded else None)
         if key == self._envelope_key:
             return False
         self._envelope, self._envelope_key = env, key

@@ -54,9 +54,23 @@ def test_envelope_follows_the_detector_verdict_not_its_wander():
     assert 0.0 < lost.tilt_max_rad < math.radians(15) and 0.5 < lost.speed_max_m_s < 5.0
 
 
-def _degraded(now_us, climb, speed=3.0):
+def _degraded(now_us, climb, speed=3.0, thrust_max=30.0):
     return FlightEnvelope(now_us, thrust_ratio=1.05, climb_max_m_s=climb, speed_max_m_s=speed,
-                          acc_hor_max_m_s2=1.5, tilt_max_rad=0.2, effectiveness=np.array([1.0, 1.0, 1.0, 0.0]))
+                          acc_hor_max_m_s2=1.5, tilt_max_rad=0.2, effectiveness=np.array([1.0, 1.0, 1.0, 0.0]),
+                          thrust_max_N=thrust_max)
+
+
+def test_a_sagging_battery_tightens_the_caps_with_no_new_loss():
+    sim = Sim({"MPC_XY_CRUISE": 8.0})
+    items = (item_at(0, 0, 0, 5, mav.NAV_TAKEOFF), item_at(1, 200, 0, 5))
+    fly(sim, items, 60, until=lambda s: np.linalg.norm(s.vehicle.v[:2]) > 7.5)
+    sim.bus.publish(_degraded(sim.now_us, climb=0.5, speed=4.0))
+    sim.run(6)
+    assert 3.5 < np.linalg.norm(sim.vehicle.v[:2]) <= 4.05
+    # The same verdict (rotor 4 lost); the pack now gives less: the envelope is smaller.
+    sim.bus.publish(_degraded(sim.now_us, climb=0.0, speed=2.0, thrust_max=29.1))
+    sim.run(6)
+    assert np.linalg.norm(sim.vehicle.v[:2]) <= 2.05
 
 
 def test_rtl_without_climb_margin_returns_at_the_current_altitude():
