@@ -139,7 +139,7 @@ class FailureDetector:
         scale = float(inp.thrust_scale) if math.isfinite(inp.thrust_scale) and 0.0 < inp.thrust_scale <= 1.0 else 1.0
         sudden: list[SuddenLoss] = []
         v_air_B = None  # still air: the estimated velocity in body axes
-        if st is not None and st.velocity_valid and all_finite(st.v_N, st.q_NB):
+        if self.estimator.config.drag and st is not None and st.velocity_valid and all_finite(st.v_N, st.q_NB):
             v_air_B = quat_to_dcm(st.q_NB).T @ np.asarray(st.v_N, dtype=float)
         for imu in inp.imu:
             ts = int(imu.timestamp_sample_us)
