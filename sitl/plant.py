@@ -13,10 +13,9 @@ integrating the commanded accelerations, clamped to the joint range (and, in "sa
 mode, to phi_front + phi_rear <= sagittal_pair_max_rad per side), through pybullet
 POSITION_CONTROL motors limited to joint_torque_max_Nm.
 
-Reference point: p_N / v_N / a_N are those of the base link origin, the hip-plane centre
-(the body box's centre), NOT the robot's centre of mass, which moves with the legs
-(see m4.com_B). Ground plane z_N = 0. Friction: pybullet has one Coulomb coefficient;
-we use 0.6, between the thesis' 0.7 static and 0.5 dynamic (GROUND_FRICTION).
+Reference point: p_N / v_N / a_N are those of the base link origin, the hip-plane centre,
+NOT the centre of mass, which moves with the legs. Ground plane z_N = 0. Friction: one
+Coulomb coefficient, 0.6, between the thesis' 0.7 static and 0.5 dynamic (GROUND_FRICTION).
 """
 from __future__ import annotations
 

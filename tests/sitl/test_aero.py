@@ -65,7 +65,7 @@ def test_rom_predicts_the_plants_drag(plant, v_N):
         u = np.zeros(rom.nu)
         u[rom.L.T] = T
 
-        def acc(v):
+        def acc(v, rom=rom, u=u):
             x = rom.state(gt.p_N, quat_to_euler(gt.q_NB), gt.phi, gt.psi, v, (0, 0, 0), (0,) * 4, (0,) * 4)
             return np.asarray(rom.f(x, u, rom.default_params())).ravel()[rom.L.v]
         out[drag] = acc(np.asarray(v_N)) - acc(np.zeros(3))

@@ -15,41 +15,18 @@ import time
 import casadi as ca
 import numpy as np
 
-from flightstack.lib.nmpc import codegen
-from flightstack.lib.nmpc.native import INFO, lin_function
+from flightstack.lib.nmpc.native import INFO
 from flightstack.lib.nmpc.ocp import Ocp
+from flightstack.lib.nmpc.qp_workspace import QpWorkspace
 
 _INF = 1e8  # HPIPM's "no bound" (CasADi's default replacement for inf)
 
 
-class HpipmRti:
+class HpipmRti(QpWorkspace):
     def __init__(self, ocp: Ocp, key: str, cc: str | None = None, hpipm: dict | None = None):
         if not ca.has_conic("hpipm"):
             raise RuntimeError("this CasADi build has no hpipm plugin")
-        nx, nu, N, nc = ocp.nx, ocp.nu, ocp.N, ocp.nc
-        self.nx, self.nu, self.np, self.N, self.nc = nx, nu, ocp.np, N, nc
-        lin = lin_function(ocp.rom.rk4(ocp.cfg.rk4_substeps), nx, nu, ocp.np).map(N)
-        ins = lin.mx_in()
-        lin = ca.Function("rom_lin_map", ins, lin.call(ins))
-        self._lin, compiled = codegen.compiled_function(lin, key, cc=cc)
-        self.backend = "hpipm" if compiled else "hpipm-vm"
-        ncm = max(nc, 1)
-        z = np.zeros
-        self.x0, self.X, self.U = z(nx), z((N + 1, nx)), z((N, nu))
-        self.P, self.dt = z((N, ocp.np)), z(N)
-        self.Xref, self.Uref = z((N + 1, nx)), z((N, nu))
-        self.Qw, self.Rw = z((N + 1, nx)), z((N, nu))
-        self.lbu, self.ubu = z((N, nu)), z((N, nu))
-        self.lc, self.uc, self.Zc = z((N, ncm)), z((N, ncm)), z(ncm)
-        self.act_u, self.act_c = z((N, nu)), z((N, ncm))  # unused (the IPM keeps no active set)
-        self.opt = np.zeros(9)  # native solver options; HPIPM reads the proximal weights 4, 5
-        self.info = z(len(INFO))
-        sel = np.zeros((nc, nx))
-        for j, i in enumerate(ocp.idxbx):
-            sel[j, i] = 1.0
-        if ocp.C is not None:
-            sel[len(ocp.idxbx):] = ocp.C
-        self._sel = sel
+        super().__init__(ocp, key, cc, "hpipm")
         self._build(hpipm or {})
         self._lam_x = self._lam_a = None
 
@@ -101,18 +78,11 @@ class HpipmRti:
         self._solver = ca.conic("rti_hpipm", "hpipm", {"h": self._Hsp, "a": self._Asp}, opts)
         self._rows_per = rows_per
 
-    def _linearise(self):
-        N = self.N
-        xn, A, B = self._lin(self.X[:N].T, self.U.T, self.P.T, self.dt[None, :])
-        xn = np.asarray(xn).T  # [N, nx]
-        A = np.asarray(A).reshape(self.nx, N, self.nx).transpose(1, 0, 2)  # [N, nx, nx]
-        B = np.asarray(B).reshape(self.nx, N, self.nu).transpose(1, 0, 2)  # [N, nx, nu]
-        return xn, A, B
-
     def solve(self) -> int:
         nx, N, nc = self.nx, self.N, self.nc
         t0 = time.thread_time()
         xn, A, B = self._linearise()
+        A, B = A.transpose(1, 0, 2), B.transpose(1, 0, 2)  # [N, nx, nx], [N, nx, nu]
         defect = float(np.max(np.abs(xn - self.X[1:])))
         b = xn - np.einsum("kij,kj->ki", A, self.X[:N]) - np.einsum("kij,kj->ki", B, self.U)
         AB = np.concatenate([A, B], axis=2)  # [N, nx, nx+nu]

@@ -10,46 +10,22 @@ from __future__ import annotations
 
 import time
 
-import casadi as ca
 import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from flightstack.lib.nmpc import codegen
-from flightstack.lib.nmpc.native import INFO, lin_function
+from flightstack.lib.nmpc.native import INFO
 from flightstack.lib.nmpc.ocp import Ocp
+from flightstack.lib.nmpc.qp_workspace import QpWorkspace
 
 _SOLVED = (int(osqp.SolverStatus.OSQP_SOLVED), int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE))
 _MAX_ITER = int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
 _INF = 1e20
 
 
-class OsqpRti:
+class OsqpRti(QpWorkspace):
     def __init__(self, ocp: Ocp, key: str, cc: str | None = None, settings: dict | None = None):
-        nx, nu, N, nc = ocp.nx, ocp.nu, ocp.N, ocp.nc
-        self.nx, self.nu, self.np, self.N, self.nc = nx, nu, ocp.np, N, nc
-        lin = lin_function(ocp.rom.rk4(ocp.cfg.rk4_substeps), nx, nu, ocp.np).map(N)
-        ins = lin.mx_in()
-        lin = ca.Function("rom_lin_map", ins, lin.call(ins))
-        self._lin, compiled = codegen.compiled_function(lin, key, cc=cc)
-        self.backend = "osqp" if compiled else "osqp-vm"
-        ncm = max(nc, 1)
-        z = np.zeros
-        self.x0, self.X, self.U = z(nx), z((N + 1, nx)), z((N, nu))
-        self.P, self.dt = z((N, ocp.np)), z(N)
-        self.Xref, self.Uref = z((N + 1, nx)), z((N, nu))
-        self.Qw, self.Rw = z((N + 1, nx)), z((N, nu))
-        self.lbu, self.ubu = z((N, nu)), z((N, nu))
-        self.lc, self.uc, self.Zc = z((N, ncm)), z((N, ncm)), z(ncm)
-        self.act_u, self.act_c = z((N, nu)), z((N, ncm))  # unused (OSQP keeps its own duals)
-        self.opt = np.zeros(9)  # native solver options; OSQP reads the proximal weights 4, 5
-        self.info = z(len(INFO))
-        sel = np.zeros((nc, nx))
-        for j, i in enumerate(ocp.idxbx):
-            sel[j, i] = 1.0
-        if ocp.C is not None:
-            sel[len(ocp.idxbx):] = ocp.C
-        self._sel = sel
+        super().__init__(ocp, key, cc, "osqp")
         self._settings = dict(verbose=False, eps_abs=1e-3, eps_rel=1e-3, max_iter=4000, polishing=False,
                               warm_starting=True, adaptive_rho=True, check_termination=10)
         self._settings.update(settings or {})
@@ -121,14 +97,6 @@ class OsqpRti:
         self._dyn_src = tags[dyn]
 
     # ---- one tick ------------------------------------------------------------------------
-    def _linearise(self):
-        N = self.N
-        xn, A, B = self._lin(self.X[:N].T, self.U.T, self.P.T, self.dt[None, :])
-        xn = np.asarray(xn).T  # [N, nx]
-        A = np.asarray(A).reshape(self.nx, N, self.nx)  # rows i, (k, j)
-        B = np.asarray(B).reshape(self.nx, N, self.nu)
-        return xn, A, B
-
     def solve(self) -> int:
         nx, nu, N, nc = self.nx, self.nu, self.N, self.nc
         t0 = time.perf_counter()
