@@ -91,26 +91,7 @@ def weighted_least_squares(B, wrench, sqrt_w, axis, G, h, GtG, Gth, t_unc):
             for r in range(6):
                 s += G[r, i] * G[r, j]
             GtG[i, j] = s
-    if not _lu_solve(GtG, Gth, t_unc):
-        return False
-    res = np.empty(6)
-    for r in range(6):
-        s = h[r]
-        for i in range(n):
-            s -= G[r, i] * t_unc[i]
-        res[r] = s
-    g = np.empty(n)
-    for i in range(n):
-        s = 0.0
-        for r in range(6):
-            s += G[r, i] * res[r]
-        g[i] = s
-    dt = np.empty(n)
-    if not _lu_solve(GtG, g, dt):
-        return False
-    for i in range(n):
-        t_unc[i] += dt[i]
-    return True
+    return _refined_solve(GtG, Gth, G, h, 0.0, np.zeros(n), np.ones(n), t_unc)
 
 
 @njit(cache=True)
