@@ -56,12 +56,7 @@ class IpoptSolver:
         dts = ca.DM(ocp.dts).T
         Rw = ca.DM(ocp.Rw.T)
         Zc = ca.DM(ocp.Zc)
-        sel = np.zeros((nc, nx))
-        for j, i in enumerate(ocp.idxbx):
-            sel[j, i] = 1.0
-        if ocp.C is not None:
-            sel[len(ocp.idxbx):] = ocp.C
-        Csel = ca.DM(sel)
+        Csel = ca.DM(ocp.selection)
         F = rk4.map(N)
         Xn = F(X[:, :N], U, ca.repmat(Pp, 1, N), dts)
         J = 0.5 * ca.sum1(ca.sum2(Qw * (X - Xr) ** 2)) + 0.5 * ca.sum1(ca.sum2(Rw * (U - Ur) ** 2)) \
@@ -84,12 +79,7 @@ class IpoptSolver:
     def warm_start(self, X: np.ndarray, U: np.ndarray) -> None:
         """Start the next solve from this trajectory (slacks from its violations)."""
         ocp = self.ocp
-        sel = np.zeros((ocp.nc, ocp.nx))
-        for j, i in enumerate(ocp.idxbx):
-            sel[j, i] = 1.0
-        if ocp.C is not None:
-            sel[len(ocp.idxbx):] = ocp.C
-        c = X[1:] @ sel.T
+        c = X[1:] @ ocp.selection.T
         S = np.maximum(np.maximum(c - ocp.uc, ocp.lc - c), 0.0)
         self._w0 = np.concatenate([X.ravel(), U.ravel(), S.ravel()])
         self._lam_g = None

@@ -70,6 +70,12 @@ class Ocp:
         self.nc = len(lo)
         self.lc = np.array(lo, dtype=float)
         self.uc = np.array(hi, dtype=float)
+        # The soft-constrained combinations of the state: the bounded entries, then C's rows.
+        sel = np.zeros((self.nc, self.nx))
+        sel[np.arange(len(idx)), self.idxbx] = 1.0
+        if self.C is not None:
+            sel[len(idx):] = self.C
+        self.selection = sel
         self.Zc = np.full(self.nc, config.soft_weight)
 
         w, s = config.weights, config.weights_scale

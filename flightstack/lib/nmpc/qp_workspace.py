@@ -31,12 +31,7 @@ class QpWorkspace:
         self.act_u, self.act_c = z((N, nu)), z((N, ncm))  # unused: these solvers keep no active set
         self.opt = np.zeros(9)  # native solver options; the backends read the proximal weights 4, 5
         self.info = z(len(INFO))
-        sel = np.zeros((nc, nx))  # the soft-constrained combinations of the state
-        for j, i in enumerate(ocp.idxbx):
-            sel[j, i] = 1.0
-        if ocp.C is not None:
-            sel[len(ocp.idxbx):] = ocp.C
-        self._sel = sel
+        self._sel = ocp.selection  # the soft-constrained combinations of the state
 
     def _linearise(self):
         """(x_next [N, nx], A [nx, N, nx], B [nx, N, nu]): rows i, then (k, j)."""
