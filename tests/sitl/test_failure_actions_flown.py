@@ -146,3 +146,19 @@ def test_return_lands_home(flight):
     print(f", landed {err:.2f} m from home")
     assert err <= 1.0  # home
     flight.heard("Failsafe: motor failure detected, Return", f"Motor {flight.rotor} failure detected")
+
+
+@pytest.mark.parametrize("flight", [(2, 1, 1), (2, 3, 1)], indirect=True, ids=["rotor1", "rotor3"])
+def test_front_rotor_loss_stays_inside_the_tilt_bound(flight):
+    # A front rotor lost at 3 m/s pitches the body into the braking direction; without the
+    # NMPC's fault-tolerant tilt bound (M4_NMPC_TILT_MAX) this reached 20-22 deg.
+    p_fault = flight.fly_to_fault()
+    flight.fly(40.0, until_disarmed=True)
+    assert int(flight.status().arming_state) == 1, "did not land and disarm"
+    assert flight.nav[-1] == NavState.AUTO_LAND
+    flight.check_attitude()
+    touch = next(i for i, g in enumerate(flight.truth) if g.in_contact)
+    aim = flight.ref_xy[touch]
+    err = float(np.linalg.norm(flight.truth[touch].p_N[:2] - aim))
+    print(f", touched down {err:.2f} m from its aim, {np.linalg.norm(aim - p_fault[:2]):.2f} m past the loss")
+    assert err <= 1.0

@@ -48,6 +48,9 @@ class NmpcConfig:
     weights: Weights = field(default_factory=Weights)
     weights_scale: float = 1.0
     soft_weight: float = 1e5  # quadratic slack penalty on the state constraints
+    # Soft bound on each body-rate axis (0 = none): a plan that rights a tilt after a loss
+    # must not do it by spinning up yaw on the rotors' reaction torque.
+    rate_max_rad_s: float = 0.0
     fault_info: str = "effectiveness"
     # Integral action on top of "effectiveness": a disturbance wrench estimated from the
     # prediction error absorbs what a stale or biased effectiveness estimate misses.

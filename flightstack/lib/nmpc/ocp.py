@@ -3,7 +3,8 @@
 Cost   sum_k |x_k - xref_k|^2_Q + |u_k - uref_k|^2_R  (terminal Q scaled), halved.
 Bounds thrust in [0, T_max * eta_i] (the delivered thrust; eta from the fault information),
        joint accelerations in [-a_max, a_max]                                  (hard)
-       roll/pitch in [-tilt_max, tilt_max], joint angles in [min, max], and in sagittal-only
+       roll/pitch in [-tilt_max, tilt_max], joint angles in [min, max], body rates in
+       [-rate_max, rate_max] when configured, and in sagittal-only
        mode phi_front + phi_rear <= pair_max per side                          (soft)
 The soft constraints carry a quadratic slack penalty so the QP is never infeasible.
 """
@@ -47,7 +48,7 @@ class Ocp:
         self.t_nodes = np.concatenate([[0.0], np.cumsum(self.dts)])
         self.hover_N = rom.mass_kg * model.g / N_ROTORS
 
-        # soft state constraints: roll, pitch, joint angles (+ sagittal pairs)
+        # soft state constraints: roll, pitch, joint angles (+ body rates, sagittal pairs)
         idx = [L.eul.start, L.eul.start + 1] + list(range(L.phi.start, L.phi.stop))
         lo = [-lim.tilt_max_rad] * 2 + [lim.joint_min_rad] * 4
         hi = [lim.tilt_max_rad] * 2 + [lim.joint_max_rad] * 4
@@ -55,6 +56,10 @@ class Ocp:
             idx += list(range(L.psi.start, L.psi.stop))
             lo += [lim.joint_min_rad] * 4
             hi += [lim.joint_max_rad] * 4
+        if config.rate_max_rad_s > 0.0:  # each body-rate axis
+            idx += list(range(L.w.start, L.w.stop))
+            lo += [-config.rate_max_rad_s] * 3
+            hi += [config.rate_max_rad_s] * 3
         self.idxbx = np.array(idx, dtype=np.int32)
         rows = []
         if not L.full:

@@ -1,6 +1,8 @@
 """Parameter store -> lib config for the NMPC module."""
 from __future__ import annotations
 
+import math
+
 from dataclasses import replace
 
 from flightstack.lib.nmpc.config import NmpcConfig, make
@@ -22,6 +24,10 @@ def nmpc_config(params: ParamStore, articulation: str | None = None) -> NmpcConf
                 weights_scale=float(g("M4_NMPC_W_SCALE")),
                 max_qp_iter=int(g("M4_NMPC_QP_ITER")), deadline_us=int(g("M4_NMPC_DL_US")),
                 rom_drag=bool(g("M4_NMPC_DRAG")))
+    if profile == "fault_tolerant":  # the agile turns bank further on purpose
+        tilt = math.radians(float(g("M4_NMPC_TILT_MAX")))
+        cfg = cfg.with_(limits=replace(cfg.limits, tilt_max_rad=min(tilt, cfg.limits.tilt_max_rad)),
+                        rate_max_rad_s=math.radians(float(g("M4_NMPC_RATE_MAX"))))
     w = cfg.weights
     kp, ka, ky = float(g("M4_NMPC_W_POS")), float(g("M4_NMPC_W_ATT")), float(g("M4_NMPC_W_YAW"))
     w = replace(w, pos_xy=w.pos_xy * kp, pos_z=w.pos_z * kp, vel_xy=w.vel_xy * kp, vel_z=w.vel_z * kp,
