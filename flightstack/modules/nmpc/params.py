@@ -15,10 +15,11 @@ PARAMS = [
           "Multiplier on yaw and yaw-rate weights (full articulation; sagittal-only leaves yaw free)"),
     Param("M4_NMPC_DRAG", INT32, 1, 0, 1, "",
           "The ROM predicts body and rotor drag (still air, the model's AERO coefficients)"),
-    Param("M4_NMPC_TILT_MAX", FLOAT, 16.0, 5.0, 90.0, "deg",
-          "Soft roll/pitch bound of the fault-tolerant profile's plan (the agile profile keeps "
-          "its own); a loss at speed then brakes with bounded tilt"),
-    Param("M4_NMPC_RATE_MAX", FLOAT, 150.0, 0.0, 2000.0, "deg/s",
+    Param("M4_NMPC_TILT_MAX", FLOAT, 8.0, 2.0, 90.0, "deg",
+          "Soft roll/pitch bound of the fault-tolerant profile's plan (the agile profile keeps its "
+          "own). Low on purpose: the plan rights the body from the first tick after a loss at "
+          "speed, so the overshoot the dead rotor forces on it stays under 20 deg"),
+    Param("M4_NMPC_RATE_MAX", FLOAT, 170.0, 0.0, 2000.0, "deg/s",
           "Soft bound on each body-rate axis of the fault-tolerant profile's plan (0 = none)"),
     Param("M4_NMPC_QP_ITER", INT32, 12, 1, 100, "", "Max active-set iterations of the RTI QP per tick"),
     Param("M4_NMPC_DL_US", INT32, 0, 0, 1000000, "us",

@@ -104,3 +104,21 @@ def test_no_state_or_bad_state_flags_and_holds(setup):
     mod.update(510_000)
     p = bus.latest(NmpcPlan)
     assert p.status == 3 and np.allclose(p.T, good.T_plan[0])
+
+
+def test_tilt_and_rate_bounds_reach_the_fault_tolerant_plan_only():
+    from flightstack.lib.nmpc.ocp import Ocp
+    params = ParamStore.default()
+    params.set("M4_NMPC_TILT_MAX", 12.0, persist=False)
+    params.set("M4_NMPC_RATE_MAX", 150.0, persist=False)
+    ocp = Ocp(NOMINAL, nmpc_config(params))
+    L = ocp.L
+    bound = dict(zip(ocp.idxbx.tolist(), ocp.uc[:len(ocp.idxbx)].tolist()))
+    assert bound[L.eul.start] == pytest.approx(np.radians(12.0)) == bound[L.eul.start + 1]
+    assert all(bound[i] == pytest.approx(np.radians(150.0)) for i in range(L.w.start, L.w.stop))
+    assert np.all(ocp.lc[:len(ocp.idxbx)] <= -0.0)  # symmetric or joint lower stops
+    params.set("M4_CONFIG", 1, persist=False)  # agile: the profile's own limits, no rate bound
+    agile = Ocp(NOMINAL, nmpc_config(params))
+    assert agile.nc == ocp.nc - 3 and agile.uc[0] == pytest.approx(np.pi / 2)
+    with pytest.raises(ParamError):
+        params.set("M4_NMPC_TILT_MAX", 1.0)
