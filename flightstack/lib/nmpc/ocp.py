@@ -56,10 +56,11 @@ class Ocp:
             idx += list(range(L.psi.start, L.psi.stop))
             lo += [lim.joint_min_rad] * 4
             hi += [lim.joint_max_rad] * 4
-        if config.rate_max_rad_s > 0.0:  # each body-rate axis
-            idx += list(range(L.w.start, L.w.stop))
-            lo += [-config.rate_max_rad_s] * 3
-            hi += [config.rate_max_rad_s] * 3
+        if config.rate_max_rad_s > 0.0:  # each body-rate axis; yaw only where yaw is held
+            axes = list(range(L.w.start, L.w.stop - (1 if config.yaw_free else 0)))
+            idx += axes
+            lo += [-config.rate_max_rad_s] * len(axes)
+            hi += [config.rate_max_rad_s] * len(axes)
         self.idxbx = np.array(idx, dtype=np.int32)
         rows = []
         if not L.full:

@@ -20,7 +20,8 @@ PARAMS = [
           "own). Low on purpose: the plan rights the body from the first tick after a loss at "
           "speed, so the overshoot the dead rotor forces on it stays under 20 deg"),
     Param("M4_NMPC_RATE_MAX", FLOAT, 170.0, 0.0, 2000.0, "deg/s",
-          "Soft bound on each body-rate axis of the fault-tolerant profile's plan (0 = none)"),
+          "Soft bound on each body-rate axis of the fault-tolerant profile's plan (0 = none); "
+          "sagittal-only leaves the yaw rate free"),
     Param("M4_NMPC_QP_ITER", INT32, 12, 1, 100, "", "Max active-set iterations of the RTI QP per tick"),
     Param("M4_NMPC_DL_US", INT32, 0, 0, 1000000, "us",
           "Wall-clock deadline of a solve; slower solves hold the previous plan (0 = off)"),

@@ -117,6 +117,10 @@ def test_tilt_and_rate_bounds_reach_the_fault_tolerant_plan_only():
     assert bound[L.eul.start] == pytest.approx(np.radians(12.0)) == bound[L.eul.start + 1]
     assert all(bound[i] == pytest.approx(np.radians(150.0)) for i in range(L.w.start, L.w.stop))
     assert np.all(ocp.lc[:len(ocp.idxbx)] <= -0.0)  # symmetric or joint lower stops
+    params.set("M4_ARTICULATION", 0, persist=False)  # sagittal-only: the yaw rate stays free
+    sag = Ocp(NOMINAL, nmpc_config(params))
+    assert [i for i in sag.idxbx if sag.L.w.start <= i < sag.L.w.stop] == [sag.L.w.start, sag.L.w.start + 1]
+    params.set("M4_ARTICULATION", 1, persist=False)
     params.set("M4_CONFIG", 1, persist=False)  # agile: the profile's own limits, no rate bound
     agile = Ocp(NOMINAL, nmpc_config(params))
     assert agile.nc == ocp.nc - 3 and agile.uc[0] == pytest.approx(np.pi / 2)
