@@ -84,6 +84,16 @@ def flight(request):
     f.close()
 
 
+def _touchdown_within_1m_of_its_aim(flight, p_fault):
+    """The reference at the first ground contact; asserts the touchdown is within 1 m of it."""
+    touch = next(i for i, g in enumerate(flight.truth) if g.in_contact)
+    aim = flight.ref_xy[touch]
+    err = float(np.linalg.norm(flight.truth[touch].p_N[:2] - aim))
+    print(f", touched down {err:.2f} m from its aim, {np.linalg.norm(aim - p_fault[:2]):.2f} m past the loss")
+    assert err <= 1.0
+    return aim
+
+
 @pytest.mark.parametrize("flight", [(0, 2, 1)], indirect=True)
 def test_warn_keeps_flying_the_mission_to_its_landing(flight):
     flight.fly_to_fault()
@@ -125,11 +135,7 @@ def test_land_touches_down_where_it_aims(flight):
     assert NavState.AUTO_LAND in nav and nav[-1] == NavState.AUTO_LAND
     assert NavState.AUTO_LOITER in nav[:nav.index(NavState.AUTO_LAND)]  # COM_FAIL_ACT_T's hold first
     flight.check_attitude()
-    touch = next(i for i, g in enumerate(flight.truth) if g.in_contact)
-    aim = flight.ref_xy[touch]
-    err = float(np.linalg.norm(flight.truth[touch].p_N[:2] - aim))
-    print(f", touched down {err:.2f} m from its aim, {np.linalg.norm(aim - p_fault[:2]):.2f} m past the loss")
-    assert err <= 1.0
+    aim = _touchdown_within_1m_of_its_aim(flight, p_fault)
     assert float(np.linalg.norm(aim - p_fault[:2])) < 7.0  # where it braked to, not the mission's goal
     flight.heard("Failsafe: motor failure detected, Land", f"Motor {flight.rotor} failure detected")
 
@@ -157,8 +163,4 @@ def test_front_rotor_loss_stays_inside_the_tilt_bound(flight):
     assert int(flight.status().arming_state) == 1, "did not land and disarm"
     assert flight.nav[-1] == NavState.AUTO_LAND
     flight.check_attitude()
-    touch = next(i for i, g in enumerate(flight.truth) if g.in_contact)
-    aim = flight.ref_xy[touch]
-    err = float(np.linalg.norm(flight.truth[touch].p_N[:2] - aim))
-    print(f", touched down {err:.2f} m from its aim, {np.linalg.norm(aim - p_fault[:2]):.2f} m past the loss")
-    assert err <= 1.0
+    _touchdown_within_1m_of_its_aim(flight, p_fault)

@@ -54,6 +54,14 @@ def test_envelope_follows_the_detector_verdict_not_its_wander():
     assert 0.0 < lost.tilt_max_rad < math.radians(15) and 0.5 < lost.speed_max_m_s < 5.0
 
 
+def _cruising_at_8(goal_m):
+    """A mission flown north at MPC_XY_CRUISE 8 m/s, returned once it cruises above 7.5 m/s."""
+    sim = Sim({"MPC_XY_CRUISE": 8.0})
+    items = (item_at(0, 0, 0, 5, mav.NAV_TAKEOFF), item_at(1, goal_m, 0, 5))
+    fly(sim, items, 60, until=lambda s: np.linalg.norm(s.vehicle.v[:2]) > 7.5)
+    return sim
+
+
 def _degraded(now_us, climb, speed=3.0, thrust_max=30.0):
     return FlightEnvelope(now_us, thrust_ratio=1.05, climb_max_m_s=climb, speed_max_m_s=speed,
                           acc_hor_max_m_s2=1.5, tilt_max_rad=0.2, effectiveness=np.array([1.0, 1.0, 1.0, 0.0]),
@@ -61,9 +69,7 @@ def _degraded(now_us, climb, speed=3.0, thrust_max=30.0):
 
 
 def test_a_sagging_battery_tightens_the_caps_with_no_new_loss():
-    sim = Sim({"MPC_XY_CRUISE": 8.0})
-    items = (item_at(0, 0, 0, 5, mav.NAV_TAKEOFF), item_at(1, 200, 0, 5))
-    fly(sim, items, 60, until=lambda s: np.linalg.norm(s.vehicle.v[:2]) > 7.5)
+    sim = _cruising_at_8(goal_m=200)
     sim.bus.publish(_degraded(sim.now_us, climb=0.5, speed=4.0))
     sim.run(6)
     assert 3.5 < np.linalg.norm(sim.vehicle.v[:2]) <= 4.05
@@ -88,9 +94,7 @@ def test_rtl_without_climb_margin_returns_at_the_current_altitude():
 
 
 def test_a_loss_in_cruise_slows_the_mission_to_the_envelope():
-    sim = Sim({"MPC_XY_CRUISE": 8.0})
-    items = (item_at(0, 0, 0, 5, mav.NAV_TAKEOFF), item_at(1, 120, 0, 5))
-    fly(sim, items, 60, until=lambda s: np.linalg.norm(s.vehicle.v[:2]) > 7.5)
+    sim = _cruising_at_8(goal_m=120)
     sim.bus.publish(_degraded(sim.now_us, climb=0.0, speed=3.0))
     sim.run(8)
     assert np.linalg.norm(sim.vehicle.v[:2]) <= 3.05  # slowed to what is flyable, still going
