@@ -64,6 +64,7 @@ def replay_folder(folder: str, out_dir: str | None) -> dict:
     o = dict(meta["options"])
     o["wind_N"] = tuple(o.get("wind_N", (0, 0, 0)))
     o.setdefault("aero", False)  # run folders from before the plant had aerodynamics
+    o.setdefault("battery_thrust_limit", True)  # ... and from when aero always had the battery limit
     if o.get("drag_coeff") is None:
         o["drag_coeff"] = 0.02 if any(o["wind_N"]) else 0.0
     o["journal_path"] = os.path.join(out_dir, "inputs.jsonl") if out_dir else None

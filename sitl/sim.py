@@ -31,13 +31,13 @@ class SimOptions:
     noise_scale: float = 1.0
     wind_N: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_std_m_s: float = 0.0  # Dryden turbulence, horizontal intensity
-    # Plant aerodynamics (sitl.aero: body and rotor drag, turbulence, ground effect, rotor
-    # thrust limited by the battery). Off by default: the sagging battery takes the 5 % thrust
-    # margin a complete loss at 30 N leaves, and those flights miss their criteria
-    # (docs/aerodynamics.md).
-    aero: bool = False
+    # Plant aerodynamics (sitl.aero: body and rotor drag, turbulence, ground effect). On by
+    # default: the stack flies in air, and predicts the drag it can know (docs/aerodynamics.md).
+    aero: bool = True
     # With aero: each rotor's maximum thrust follows the pack voltage (rated at full charge).
-    battery_thrust_limit: bool = True
+    # Off by default: the sagging pack takes most of the 5 % thrust margin a complete loss at
+    # 30 N leaves, and those flights miss their criteria (docs/aerodynamics.md).
+    battery_thrust_limit: bool = False
     # Isotropic drag on the base, N/(m/s)^2, without aero; None: a small default when there is
     # wind (wind acts through it), none otherwise.
     drag_coeff: float | None = None

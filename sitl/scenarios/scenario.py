@@ -70,8 +70,8 @@ class Scenario:
     seed: int = 1
     takeoff_alt_m: float = 5.0
     truth_state: bool = False
-    aero: bool = False  # plant aerodynamics (drag, turbulence, ground effect, battery-limited thrust)
-    battery_limit: bool = True  # with aero: the rotors' maximum thrust follows the battery
+    aero: bool = True  # plant aerodynamics (drag, turbulence, ground effect)
+    battery_limit: bool = False  # with aero: the rotors' maximum thrust follows the battery
     sensor_noise_scale: float = 1.0
     wind_N: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_std_m_s: float = 0.0

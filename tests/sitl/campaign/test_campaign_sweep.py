@@ -113,7 +113,8 @@ def test_example_campaigns_are_valid():
     ("wind.north_m_s", "[5, 45]", "outside"),
     ("fault.rotor", "[0, 1]", "rotors 1..4"),
     ("wind.gust_std_m_s", "[0.0, 6.0]", r"outside \[0.0, 5.0\]"),  # beyond MIL-HDBK-1797 severe
-    ("wind.gust_std_m_s", "[1.5]", "needs the plant aerodynamics"),  # stage2-hover flies without aero
+    # turbulence on a flight without the plant's aerodynamics (a second axis turns them off)
+    ("wind.gust_std_m_s", '[1.5]\n"aero" = [false]', "needs the plant aerodynamics"),
     ("fault.progressive", '[false, "maybe"]', "true or false"),
 ])
 def test_an_axis_the_runner_cannot_apply_is_refused_before_any_run(tmp_path, monkeypatch, axis, value, why):
