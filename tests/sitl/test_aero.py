@@ -75,13 +75,13 @@ def test_rom_predicts_the_plants_drag(plant, v_N):
 
 
 def test_sitl_sets_the_stacks_air_model_to_its_plant():
-    """Without plant aerodynamics the stack predicts no drag and no battery limit; with them,
-    both; the battery limit off alone turns only its part off."""
+    """Without plant aerodynamics the stack predicts no drag and no battery limit; with them
+    (the default), the drag but not the battery limit, which is the plant's own option."""
     from sitl.sim import SimOptions, plant_matched_params
     keys = ("M4_FD_DRAG_EN", "M4_NMPC_DRAG", "M4_BAT_THR_EN")
-    assert plant_matched_params(SimOptions()) == dict.fromkeys(keys, 0)
-    assert plant_matched_params(SimOptions(aero=True)) == {}
-    assert plant_matched_params(SimOptions(aero=True, battery_thrust_limit=False)) == {"M4_BAT_THR_EN": 0}
+    assert plant_matched_params(SimOptions(aero=False)) == dict.fromkeys(keys, 0)
+    assert plant_matched_params(SimOptions()) == {"M4_BAT_THR_EN": 0}
+    assert plant_matched_params(SimOptions(battery_thrust_limit=True)) == {}
     from flightstack.params import ParamStore
     assert all(int(ParamStore.default().get(k)) == 1 for k in keys)  # a vehicle flies in air
 
@@ -150,7 +150,7 @@ def test_rotor_thrust_follows_the_battery(plant):
     ('[wind]\ngust_std_m_s=6\n', "wind.gust_std_m_s"),
     ('[wind]\nN=[25,0,0]\n', "wind.N"),
     ('[wind]\nN=[0,0,3]\n', "wind.N"),
-    ('[wind]\ngust_std_m_s=1.5\n', "wind.gust_std_m_s"),  # turbulence without scenario.aero
+    ('aero=false\n[wind]\ngust_std_m_s=1.5\n', "wind.gust_std_m_s"),  # turbulence without aero
 ])
 def test_unsupported_wind_is_refused_naming_key_and_file(tmp_path, body, key):
     p = tmp_path / "s.toml"
