@@ -75,11 +75,20 @@ class NmpcController:
         self._hold: tuple[np.ndarray, float] | None = None
         self.last_result: SolveResult | None = None
         self._t_rel_us: dict[int, np.ndarray] = {}  # plan node times relative to node k0
+        self.tilt_max_rad = config.limits.tilt_max_rad  # the plan's roll/pitch bound now
 
     # ---- helpers ---------------------------------------------------------------------------
     def state_vector(self, s: VehicleState) -> np.ndarray:
         return self.ocp.rom.state(s.p_N, quat_to_euler(np.asarray(s.q_NB, dtype=float)), s.phi, s.psi,
                                   s.v_N, s.w_B, s.phi_rate, s.psi_rate)
+
+    def set_tilt_max(self, rad: float | None) -> None:
+        """Tighten the plan's roll/pitch bound (never past the profile's own); None restores it."""
+        own = self.cfg.limits.tilt_max_rad
+        rad = own if rad is None else min(float(rad), own)
+        if rad != self.tilt_max_rad:
+            self.solver.set_tilt_max(rad)
+            self.tilt_max_rad = rad
 
     def reset(self) -> None:
         self.solver.reset()

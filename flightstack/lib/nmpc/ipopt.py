@@ -72,6 +72,13 @@ class IpoptSolver:
         self._lbg = np.concatenate([np.zeros(self._ng_dyn), np.full(nc * N, -np.inf), lc])
         self._ubg = np.concatenate([np.zeros(self._ng_dyn), uc, np.full(nc * N, np.inf)])
 
+    def set_tilt_max(self, rad: float) -> None:
+        """The roll/pitch soft bound (the OCP's first two soft constraints) on every node."""
+        nc, N, ng = self.ocp.nc, self.ocp.N, self._ng_dyn
+        for j in (0, 1):
+            self._ubg[ng + j:ng + nc * N:nc] = rad
+            self._lbg[ng + nc * N + j::nc] = -rad
+
     def reset(self) -> None:
         self._w0 = None
         self._lam_g = None

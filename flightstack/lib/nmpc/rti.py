@@ -78,6 +78,11 @@ class RtiSolver:
     def reset(self) -> None:
         self._warm = False
 
+    def set_tilt_max(self, rad: float) -> None:
+        """The roll/pitch soft bound (the OCP's first two soft constraints) on every node."""
+        self._impl.lc[:, :2] = -rad
+        self._impl.uc[:, :2] = rad
+
     @property
     def qp(self):
         """The QP backend with its bound buffers (NativeRti or OsqpRti)."""

@@ -13,6 +13,8 @@ rotor with eta between 0.05 and M4_CA_ETA_MIN is planned by the NMPC and removed
 which re-allocates its share."""
 from __future__ import annotations
 
+import math
+
 from flightstack.bus import Bus
 from flightstack.lib.nmpc.controller import NmpcController
 from flightstack.model.m4 import M4Model
@@ -48,6 +50,7 @@ class NmpcModule:
             return
         self._generation = self.params.generation
         cfg = nmpc_config(self.params, self.articulation)
+        self._tilt_flt = math.radians(float(self.params.get("M4_NMPC_TILT_FLT")))
         if self.controller is not None and self.controller.cfg == cfg:
             return
         # A new configuration builds a new OCP (compiled code is cached on disk by its hash);
@@ -68,6 +71,9 @@ class NmpcModule:
         landed = ld is not None and (ld.landed or ld.maybe_landed)
         # Each rotor's reachable thrust at the measured pack voltage bounds the plan.
         share = battery_share(self.params, b.latest(BatteryStatus))
+        # While a rotor is flagged failed the plan banks no further than M4_NMPC_TILT_FLT.
+        degraded = fd is not None and fd.motor_failure_mask != 0
+        self.controller.set_tilt_max(self._tilt_flt if degraded else None)
         plan = self.controller.step(now_us, b.latest(VehicleState), b.latest(ReferenceTrajectory),
                                     fd.effectiveness if fd is not None else None, armed, applied, landed,
                                     thrust_scale=share)

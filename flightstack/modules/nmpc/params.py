@@ -19,6 +19,9 @@ PARAMS = [
           "Soft roll/pitch bound of the fault-tolerant profile's plan (the agile profile keeps its "
           "own). Low on purpose: the plan rights the body from the first tick after a loss at "
           "speed, so the overshoot the dead rotor forces on it stays under 20 deg"),
+    Param("M4_NMPC_TILT_FLT", FLOAT, 25.0, 2.0, 90.0, "deg",
+          "Soft roll/pitch bound of the plan while a rotor is flagged failed, in either profile "
+          "(the smaller bound wins): a loss in an agile turn becomes a deceleration at bounded tilt"),
     Param("M4_NMPC_RATE_MAX", FLOAT, 170.0, 0.0, 2000.0, "deg/s",
           "Soft bound on each body-rate axis of the fault-tolerant profile's plan (0 = none); "
           "sagittal-only leaves the yaw rate free"),

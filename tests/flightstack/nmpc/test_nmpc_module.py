@@ -126,3 +126,25 @@ def test_tilt_and_rate_bounds_reach_the_fault_tolerant_plan_only():
     assert agile.nc == ocp.nc - 3 and agile.uc[0] == pytest.approx(np.pi / 2)
     with pytest.raises(ParamError):
         params.set("M4_NMPC_TILT_MAX", 1.0)
+
+
+def test_a_flagged_rotor_bounds_the_plans_tilt_until_it_clears():
+    """M4_NMPC_TILT_FLT applies while FailureDetectorStatus flags a rotor, in the agile profile
+    (which banks freely otherwise), and is lifted when the flag clears."""
+    import math
+    from flightstack.model.m4 import AGILE
+    params = ParamStore.default()
+    params.set("M4_CONFIG", 1)  # agile
+    bus = Bus()
+    mod = NmpcModule(bus, params, NOMINAL.with_limits(AGILE))
+    own = mod.controller.cfg.limits.tilt_max_rad
+    assert own > math.radians(60.0)
+    bus.publish(VehicleStatus(0, arming_state=ArmingState.ARMED))
+    bus.publish(ReferenceTrajectory(0, np.array([0]), np.array([[0.0, 0.0, -5.0]]), np.zeros((1, 3)), np.zeros(1)))
+    for t_us, mask, want in ((0, 0, own), (10_000, 0b1000, math.radians(25.0)), (20_000, 0, own)):
+        bus.publish(FailureDetectorStatus(t_us, effectiveness=np.array([1.0, 1.0, 1.0, 0.0 if mask else 1.0]),
+                                          motor_failure_mask=mask))
+        bus.publish(vstate(t_us))
+        mod.update(t_us)
+        assert mod.controller.tilt_max_rad == pytest.approx(want)
+        assert mod.controller.solver.qp.uc[:, 1] == pytest.approx(want)  # pitch, every node

@@ -53,3 +53,23 @@ def test_agile_tracks_tighter_and_tilts_more(ramp_flights):
     for p in fl_a.plans:
         assert np.all(p.T >= 0) and np.all(p.T <= cfg_a.limits.thrust_max_N)
         assert np.all(np.abs(p.phi_acc) <= 50.0) and np.all(np.abs(p.psi_acc) <= 50.0)
+
+
+def test_a_tightened_tilt_bound_holds_the_agile_plan_and_is_undone(ramp_flights):
+    """The bound the module applies once a rotor is flagged: the agile ramp, which tilts past
+    10 deg on its own, flies inside it; None gives the profile's own bound back."""
+    _, tilt_free, _, _ = ramp_flights["agile"]
+    md = NOMINAL.with_limits(AGILE)
+    c = NmpcController(md, nmpc_config.make("agile", "full"))
+    own = c.tilt_max_rad
+    c.set_tilt_max(np.radians(5.0))
+    fl = closed_loop(c, "full", rotor=None, duration_s=5.0, model=md, reference=RAMP, collocate_s=1.0)
+    a = fl.arrays()
+    tilt = np.degrees(np.abs(a["euler"][:, :2]).max())
+    assert tilt_free > 10.0 and tilt < 6.0  # soft: a little past the bound at most
+    planned = max(np.degrees(np.abs(p.euler[:, :2]).max()) for p in fl.plans)
+    assert planned < 5.5
+    c.set_tilt_max(np.radians(200.0))  # never past the profile's own
+    assert c.tilt_max_rad == own
+    c.set_tilt_max(None)
+    assert c.tilt_max_rad == own and c.solver.qp.uc[0, 0] == pytest.approx(own)
