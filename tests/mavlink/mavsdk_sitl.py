@@ -20,6 +20,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 BIN = os.path.dirname(sys.executable)  # the venv running the tests has the `m4` script
 START_TIMEOUT_S = 120  # start-up builds the NMPC: allow for a loaded machine
 WALL_PER_SIM_S = 20  # wall seconds allowed per simulated second before a wait gives up
+# Faster than real time, as PX4's MAVSDK tests run their SITL: every wait and rate here is in
+# simulated time, and lockstep slows (never skips) when the machine cannot keep the pace.
+SITL_SPEED = "4"
 
 
 def _die_with_parent() -> None:
@@ -93,7 +96,7 @@ class MavsdkSitl:
         self.offset = free_port_offset(1000, salt=os.getpid() + salt)
         self.log_dir = log_dir
         env = dict(os.environ, M4_MAVLINK_PORT_OFFSET=str(self.offset))
-        cmd = [os.path.join(BIN, "m4"), "sitl", "--speed", "1", "--duration", "900", "--log-dir", log_dir]
+        cmd = [os.path.join(BIN, "m4"), "sitl", "--speed", SITL_SPEED, "--duration", "900", "--log-dir", log_dir]
         for k, v in (params or {}).items():
             cmd += ["--param", f"{k}={v}"]
         self.proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
