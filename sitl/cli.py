@@ -56,8 +56,11 @@ def cmd_fly(a) -> int:
 def cmd_scenario(a) -> int:
     from sitl.scenarios.cli import run_scenarios_cli
     _check_view(a)
+    if a.workers is not None and a.workers < 1:
+        print(f"m4 scenario: --workers must be 1 or more, got {a.workers}", file=sys.stderr)
+        return 2
     return run_scenarios_cli(a.name, sets=a.set, seed=a.seed, json_out=a.json, out_root=a.out,
-                             animate=a.animate, view=a.view)
+                             animate=a.animate, view=a.view, workers=a.workers)
 
 
 def cmd_demo(a) -> int:
@@ -123,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--animate", action="store_true", help="also render an animated GIF")
     p.add_argument("--view", action="store_true",
                    help="watch it fly in the Rerun viewer (flight.rrd is always written)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="processes flying 'all' side by side (default: one per CPU; 1 = one after another)")
     p.set_defaults(func=cmd_scenario)
 
     p = sub.add_parser("demo", help="fly stage2-waypoints faster than real time and summarise")

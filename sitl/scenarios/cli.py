@@ -14,27 +14,40 @@ from sitl.scenarios.summary import summary_header, summary_row
 
 
 def run_scenarios_cli(name: str, sets: list[str], seed: int | None, json_out: bool, out_root: str,
-                      animate: bool = False, demo: bool = False, view: bool = False) -> int:
+                      animate: bool = False, demo: bool = False, view: bool = False,
+                      workers: int | None = 1) -> int:
+    """workers: processes flying `all` side by side (None: one per CPU); each flight is the
+    one it would be alone (its own seed and plant), so only the wall time changes."""
     from sitl.scenarios.schema import builtin_names
     names = builtin_names() if name == "all" else [name]
     overrides = parse_set_args(sets)
     if seed is not None:
         overrides["seed"] = seed
     scenarios = [apply_overrides(load(n), overrides) for n in names]  # all refused before any flies
-    results = []
+    n_workers = max(1, min(workers or os.cpu_count() or 1, len(scenarios)))
+    if view:
+        n_workers = 1  # one viewer window at a time
     turn_runs = []
     if not json_out:
         print(summary_header())
-    for scn in scenarios:
-        out_dir = new_run_dir(out_root, scn.name)
-        m = run_scenario(scn, out_dir=out_dir, progress=not json_out, animate=animate, view=view)
-        if scn.kind == "turn" and m.get("_plan") is not None:
-            turn_runs.append((scn.name, m["_recorder"], m.get("t0_s", 0.0), m["_plan"].path_N))
-        results.append(m)
+
+    def report(m: dict) -> None:
         if not json_out:
-            print(summary_row(m))
+            print(summary_row(m), flush=True)
             for why in m.get("failures", []):
                 print(f"    fail: {why}")
+
+    if n_workers == 1:
+        results = []
+        for scn in scenarios:
+            out_dir = new_run_dir(out_root, scn.name)
+            m = run_scenario(scn, out_dir=out_dir, progress=not json_out, animate=animate, view=view)
+            if scn.kind == "turn" and m.get("_plan") is not None:
+                turn_runs.append((scn.name, m["_recorder"], m.get("t0_s", 0.0), m["_plan"].path_N))
+            results.append(m)
+            report(m)
+    else:
+        results = _fly_in_workers(names, scenarios, overrides, out_root, animate, n_workers, report, turn_runs)
     if len(turn_runs) > 1:
         from sitl.scenarios.plots import turn_overlay
         turn_overlay(turn_runs, os.path.join(out_root, "turns-overlay.png"))
@@ -43,7 +56,7 @@ def run_scenarios_cli(name: str, sets: list[str], seed: int | None, json_out: bo
         print(json.dumps(clean[0] if len(clean) == 1 else clean, default=json_default))
     else:
         for m in results:
-            print(f"  {m['scenario']}: {m['run_dir']}  (metrics.json, " + ", ".join(
+            print(f"  {m['scenario']}: {m.get('run_dir')}  (metrics.json, " + ", ".join(
                 os.path.basename(p) for p in m.get("plots", [])) + ")")
         if demo:
             print("demo: stage2-waypoints flown on the EKF estimate with sensor noise; "
@@ -54,6 +67,69 @@ def run_scenarios_cli(name: str, sets: list[str], seed: int | None, json_out: bo
               file=sys.stderr)
         return 1
     return 0
+
+
+def _fly_in_workers(names, scenarios, overrides, out_root, animate, n_workers, report, turn_runs) -> list[dict]:
+    """The campaign's local worker pool (a crashing flight is reported, the others go on);
+    results in the order of `names`, whatever order they finish in."""
+    import numpy as np
+
+    from sitl.campaign.pool import run_local
+    from sitl.campaign.sweep import RunSpec
+    specs = []
+    for i, (n, scn) in enumerate(zip(names, scenarios)):
+        o = {**overrides, "scenario": n, "_out_dir": new_run_dir(out_root, scn.name), "_animate": animate}
+        specs.append(RunSpec(str(i), i, n, o, scn.seed))
+    by_id: dict[str, dict] = {}
+
+    def done(row: dict) -> None:
+        spec = specs[int(row["run_id"])]
+        if row["status"] == "error":
+            m = {"scenario": scenarios[spec.index].name, "passed": False, "run_dir": spec.overrides["_out_dir"],
+                 "failures": [f"the flight did not finish: {row['error']}"]}
+        else:  # the pipe carried non-finite floats as text
+            m = {"passed": row["passed"], **{k: _FLOATS.get(v, v) if isinstance(v, str) else v
+                                             for k, v in row["metrics"].items()}}
+        by_id[row["run_id"]] = m
+        report(m)
+
+    run_local("sitl.scenarios.cli:fly_for_pool", specs, done, workers=n_workers)
+    results = [by_id[s.run_id] for s in specs]
+    for spec, m in zip(specs, results):
+        path = m.pop("_turn_path_N", None)
+        if path is not None:
+            turn_runs.append((m["scenario"], _SavedTruth(os.path.join(m["run_dir"], "truth.npz")),
+                              m.get("t0_s", 0.0), np.asarray(path, dtype=float)))
+    return results
+
+
+_FLOATS = {"nan": float("nan"), "inf": float("inf"), "-inf": float("-inf")}
+
+
+def fly_for_pool(overrides: dict, seed: int) -> dict:
+    """A pool worker's flight for `m4 scenario all --workers N`: one scenario into its run
+    folder (seed: the scenario's own, already in it)."""
+    o = dict(overrides)
+    name, out_dir, animate = o.pop("scenario"), o.pop("_out_dir"), o.pop("_animate", False)
+    scn = apply_overrides(load(name), o)
+    m = run_scenario(scn, out_dir=out_dir, progress=False, animate=animate)
+    out = public(m)
+    if scn.kind == "turn" and m.get("_plan") is not None:
+        out["_turn_path_N"] = m["_plan"].path_N.tolist()
+    return out
+
+
+class _SavedTruth:
+    """A finished run's ground truth read back from its truth.npz, shaped as the recorder's."""
+
+    def __init__(self, path: str):
+        import numpy as np
+        with np.load(path) as d:
+            self._t, self._X = d["t"], d["X"]
+        self.truth = self
+
+    def arrays(self):
+        return self._t, self._X
 
 
 # What a user expects of any flight when they gave no criteria: it did not crash, it stayed
