@@ -88,6 +88,31 @@ def _posture_kernel(phi, psi, fore, side, L, hip_x, hip_y, km, pm, ps, axial, bo
     return m_tot
 
 
+def effectiveness_batch(model: M4Model, q: np.ndarray, h: float) -> np.ndarray:
+    """B about the centre of mass at joint angles q = [phi; psi] (8) and at q + h e_k for each
+    k: [9, 6, 4], row 0 the base posture (the envelope search's forward differences, in one
+    compiled call; the same sums as posture_term, so the same values)."""
+    out = np.empty((9, 6, N_ROTORS))
+    _batch_kernel(np.ascontiguousarray(q, dtype=float), float(h), *_constants(model), out)
+    return out
+
+
+@njit(cache=True)
+def _batch_kernel(q, h, fore, side, L, hip_x, hip_y, km, pm, ps, axial, body_mass, body_I, out):
+    n_rot = out.shape[2]
+    n_pts = n_rot * pm.shape[0]
+    r, nrm = np.empty((n_rot, 3)), np.empty((n_rot, 3))
+    com, I_c = np.empty(3), np.empty((3, 3))
+    m_pts, r_pts, dr_pts = np.empty(n_pts), np.empty((n_pts, 3)), np.empty((n_pts, 3))
+    leg_of = np.empty(n_pts, dtype=np.int64)
+    for k in range(out.shape[0]):
+        qk = q.copy()
+        if k > 0:
+            qk[k - 1] += h
+        _posture_kernel(qk[:n_rot], qk[n_rot:], fore, side, L, hip_x, hip_y, km, pm, ps, axial, body_mass, body_I,
+                        com, I_c, m_pts, r_pts, dr_pts, leg_of, out[k], r, nrm)
+
+
 class PostureTerms:
     def __init__(self, model: M4Model):
         self.model = model

@@ -82,11 +82,19 @@ class Envelope:
     def key(self, eta: np.ndarray, failed_mask: int) -> tuple:
         """The detector's verdict, quantised: a rotor not flagged failed counts as whole (the
         estimate's flight-to-flight wander must not move the envelope)."""
+        # Plain floats, not numpy: this runs every tick and the estimate is four numbers.
+        vals = eta.tolist() if isinstance(eta, np.ndarray) else list(eta)
+        mask = int(failed_mask)
+        if not mask:
+            return (1.0,) * len(vals)
+        return tuple(self._quantised(float(x)) if (mask >> i) & 1 else 1.0 for i, x in enumerate(vals))
+
+    def _quantised(self, e: float) -> float:
+        """One flagged rotor's estimate: NaN as 0, clipped to [0, 1], below eta_min 0, else to
+        the nearest quantum (half to even, as numpy rounds)."""
         c = self.config
-        e = np.clip(np.nan_to_num(np.asarray(eta, dtype=float), nan=0.0), 0.0, 1.0)
-        e = np.where(e < c.eta_min, 0.0, np.minimum(np.round(e / c.quantum) * c.quantum, 1.0))
-        flagged = (int(failed_mask) >> np.arange(e.size)) & 1 == 1
-        return tuple(float(x) for x in np.where(flagged, e, 1.0))
+        e = 0.0 if math.isnan(e) else min(max(e, 0.0), 1.0)
+        return 0.0 if e < c.eta_min else min(round(e / c.quantum) * c.quantum, 1.0)
 
     def thrust_ratio(self, key: tuple) -> float:
         if key not in self._cache:

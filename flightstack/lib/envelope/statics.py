@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from flightstack.lib.allocation.posture import posture_term
+from flightstack.lib.allocation.posture import effectiveness_batch, posture_term
 from flightstack.model.m4 import LEG_SIDE, N_ROTORS, M4Model
 
 
@@ -61,16 +61,14 @@ def _balance_jac(model: M4Model, W: float, x: np.ndarray) -> np.ndarray:
     """d balance / dx (6 x 15): exact in thrusts, attitude and lam; B_c's dependence on the
     joint angles by forward differences (one posture term per angle, where generic finite
     differences would evaluate the whole constraint per variable)."""
-    phi, psi, (roll, pitch), t, lam = x[0:4], x[4:8], x[8:10], x[10:14], x[14]
-    _, B = posture_term(model, phi, psi)
+    (roll, pitch), t, lam = x[8:10], x[10:14], x[14]
+    Bs = effectiveness_batch(model, x[0:8], _H_JOINT)  # B and the 8 perturbed ones, one call
+    B = Bs[0]
     J = np.zeros((6, 15))
     J[:, 10:14] = B / W
     Bt = B @ t
     for k in range(8):
-        q = x[0:8].copy()
-        q[k] += _H_JOINT
-        _, Bk = posture_term(model, q[0:4], q[4:8])
-        J[:, k] = (Bk @ t - Bt) / (_H_JOINT * W)
+        J[:, k] = (Bs[k + 1] @ t - Bt) / (_H_JOINT * W)
     cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
     J[3:6, 8] = -lam * np.array([0.0, -cr * cp, sr * cp])  # d up / d roll
     J[3:6, 9] = -lam * np.array([cp, sr * sp, cr * sp])  # d up / d pitch

@@ -45,3 +45,18 @@ def test_mass_properties_symmetric_positive():
     # the centre of mass is the mass-weighted mean of the body (at O) and the point masses
     np.testing.assert_allclose(mp.com_B, (mp.point_mass_kg[:, None] * mp.point_r_B).sum(axis=0) / mp.mass_kg,
                                atol=1e-15)
+
+
+def test_batch_is_posture_term_at_each_perturbed_posture_bit_for_bit():
+    # The envelope search's forward differences: one compiled call, the same values.
+    from flightstack.lib.allocation.posture import effectiveness_batch, posture_term
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q, h = rng.uniform(0, 1.5, 8), 1e-7
+        Bs = effectiveness_batch(NOMINAL, q, h)
+        assert Bs.shape == (9, 6, 4)
+        for k in range(9):
+            qk = q.copy()
+            if k > 0:
+                qk[k - 1] += h
+            np.testing.assert_array_equal(Bs[k], posture_term(NOMINAL, qk[:4], qk[4:])[1])

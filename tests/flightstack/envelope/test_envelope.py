@@ -54,6 +54,27 @@ def test_envelope_follows_the_detector_verdict_not_its_wander():
     assert 0.0 < lost.tilt_max_rad < math.radians(15) and 0.5 < lost.speed_max_m_s < 5.0
 
 
+def test_key_quantises_flagged_rotors_only_as_the_array_definition_does():
+    # The per-tick key in plain floats must equal the numpy definition it replaced: NaN as 0,
+    # clipped to [0, 1], below eta_min gone, half quanta rounded to even, unflagged whole.
+    env = Envelope(NOMINAL, EnvelopeConfig())
+    c = env.config
+
+    def by_arrays(eta, mask):
+        e = np.clip(np.nan_to_num(np.asarray(eta, dtype=float), nan=0.0), 0.0, 1.0)
+        e = np.where(e < c.eta_min, 0.0, np.minimum(np.round(e / c.quantum) * c.quantum, 1.0))
+        return tuple(float(x) for x in np.where((mask >> np.arange(e.size)) & 1 == 1, e, 1.0))
+
+    rng = np.random.default_rng(2)
+    odd = [np.nan, np.inf, -np.inf, 0.149999, 0.15, 0.025, 0.125, 0.975, 1.3, -0.2]
+    for k in range(3000):
+        eta = rng.uniform(-0.3, 1.4, 4)
+        eta[k % 4] = odd[k % len(odd)] if k % 2 else (int(rng.integers(0, 21)) + 0.5) * c.quantum
+        mask = int(rng.integers(16))
+        assert env.key(eta, mask) == by_arrays(eta, mask)
+    assert env.key(np.array([0.2, 0.3, 0.4, 0.5]), 0) == (1.0, 1.0, 1.0, 1.0)
+
+
 def _cruising_at_8(goal_m):
     """A mission flown north at MPC_XY_CRUISE 8 m/s, returned once it cruises above 7.5 m/s."""
     sim = Sim({"MPC_XY_CRUISE": 8.0})
