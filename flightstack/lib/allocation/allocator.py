@@ -30,6 +30,7 @@ import osqp
 import scipy.sparse as sp
 
 from flightstack.lib.allocation import kernels
+from flightstack.lib.finite import all_finite
 
 ROW_NAMES = ("roll", "pitch", "yaw", "collective", "lateral_1", "lateral_2")
 _DOWN_FORCE = np.array([0.0, 0.0, -1.0])  # the force axis when no force is demanded
@@ -115,7 +116,8 @@ class ControlAllocator:
         """(G, h, G'G, G'h, the unconstrained answer or None) — kernels.weighted_least_squares."""
         if axis is None:
             F = wrench[3:6]
-            axis = F if float(np.dot(F, F)) > 1e-12 else _DOWN_FORCE
+            f0, f1, f2 = F.tolist()
+            axis = F if f0 * f0 + f1 * f1 + f2 * f2 > 1e-12 else _DOWN_FORCE
         n = self.n
         G, h, GtG, Gth, t_unc = np.empty((6, n)), np.empty(6), np.empty((n, n)), np.empty(n), np.empty(n)
         ok = kernels.weighted_least_squares(np.ascontiguousarray(B), np.ascontiguousarray(wrench), self._sqrt_w,
@@ -159,14 +161,13 @@ class ControlAllocator:
         n = self.n
         if B.shape != (6, n) or wrench.shape != (6,) or t_max.shape != (n,) or t_pref.shape != (n,):
             return True
-        # A sum is non-finite iff some term is (overflow aside): cheaper than isfinite per array.
-        total = float(B.sum()) + float(wrench.sum()) + float(t_max.sum()) + float(t_pref.sum())
+        if not all_finite(B, wrench, t_max, t_pref):
+            return True
         if force_axis is not None:
             fa = np.asarray(force_axis, dtype=float)
-            if fa.shape != (3,) or not float(fa @ fa) > 0:
+            if fa.shape != (3,) or not float(fa @ fa) > 0 or not all_finite(fa):
                 return True
-            total += float(fa.sum())
-        return not math.isfinite(total) or float(t_max.min()) < 0
+        return min(t_max.tolist()) < 0
 
     # ---- one tick -----------------------------------------------------------------------
     def allocate(self, B: np.ndarray, wrench: np.ndarray, t_max: np.ndarray,
@@ -191,19 +192,23 @@ class ControlAllocator:
         G, h, GtG, Gth, t_unc = self._weighted(B, wrench, force_axis)
         lam = self._lam
         self.solves += 1
-        if t_unc is not None and math.isfinite(float(t_unc.sum())):
-            tol_b = 1e-6 * max(1.0, float(t_max.max()))
-            if float(t_unc.min()) > tol_b and float((t_max - t_unc).min()) > tol_b:
+        tm = t_max.tolist()  # the checks below in plain floats: four numbers each
+        if t_unc is not None and all_finite(t_unc):
+            tu = t_unc.tolist()
+            tol_b = 1e-6 * max(1.0, max(tm))
+            if min(tu) > tol_b and min(m - x for m, x in zip(tm, tu)) > tol_b:
                 # The unconstrained optimum is inside the box, clear of every bound: it is the
                 # answer, and the box QP has nothing to decide (the usual tick).
                 return self._answer(B, wrench, t_max, t_unc, False, True, 0, "unconstrained")
-            removed = t_max <= 0.0
-            if removed.any() and not removed.all():
+            removed = [m <= 0.0 for m in tm]
+            if any(removed) and not all(removed):
                 # Removed rotors sit at 0; if the others' optimum is clear of their bounds
                 # it is the answer (the refinement's first active set, solved directly).
-                t = self._solve_fixed(G, h, GtG, Gth, t_pref, removed)
-                if t is not None and float((t_max - t)[~removed].min()) > tol_b and float(t[~removed].min()) > tol_b:
-                    return self._answer(B, wrench, t_max, t, False, True, 0, "unconstrained, removed rotors at 0")
+                t = self._solve_fixed(G, h, GtG, Gth, t_pref, np.array(removed))
+                if t is not None:
+                    free = [(m, x) for m, x, r in zip(tm, t.tolist(), removed) if not r]
+                    if min(m - x for m, x in free) > tol_b and min(x for _, x in free) > tol_b:
+                        return self._answer(B, wrench, t_max, t, False, True, 0, "unconstrained, removed rotors at 0")
             x_warm = np.minimum(np.maximum(t_unc, 0.0), t_max)
         else:
             t_unc = None
@@ -225,11 +230,28 @@ class ControlAllocator:
             self.inexact_count += 1
         return self._answer(B, wrench, t_max, t, used_fallback, exact, iters, status)
 
+    @property
+    def sqrt_weights(self) -> np.ndarray:
+        """The residual rows' square-root weights (roll, pitch, yaw, collective, lateral x2)."""
+        return self._sqrt_w
+
+    @property
+    def regulariser(self) -> float:
+        return self._lam
+
+    def accept(self, t: np.ndarray) -> None:
+        """An unconstrained answer found outside allocate (the mixer's compiled usual tick, the
+        same sums): counted as a solve and kept as the previous answer."""
+        self.solves += 1
+        self._last_t = t
+
     def _answer(self, B, wrench, t_max, t, used_fallback, exact, iters, status) -> Allocation:
-        t = np.minimum(np.maximum(t, 0.0), t_max)  # bounds hold whatever the solver did
+        tl = [min(max(x, 0.0), m) for x, m in zip(t.tolist(), t_max.tolist())]  # bounds hold whatever the solver did
+        t = np.array(tl)
         self._last_t = t
         achieved = B @ t
-        sat = (t_max > 0) & ((t <= 1e-7 * t_max) | (t >= t_max * (1 - 1e-7)))
+        sat = np.array([m > 0 and (x <= 1e-7 * m or x >= m * (1 - 1e-7)) for x, m in zip(tl, t_max.tolist())],
+                       dtype=bool)
         return Allocation(t, achieved, wrench - achieved, sat, True, used_fallback, exact, int(iters), status)
 
     def _lexicographic(self, GtG, Gth, t_pref):

@@ -16,13 +16,15 @@ and `rejected_count` goes up.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from flightstack.lib.allocation.allocator import AllocatorConfig, ControlAllocator
 from flightstack.lib.allocation.posture import PostureTerms
-from flightstack.lib.allocation.motor_output import PwmConfig, motor_outputs
+from flightstack.lib.allocation.motor_output import MotorOutputs, PwmConfig, motor_outputs
+from flightstack.lib.allocation.tick_kernel import DONE, usual_tick
 from flightstack.lib.rate_control.rate_control import RateControlConfig, RateController, interpolate_rates
 from flightstack.lib.finite import all_finite
 from flightstack.model.m4 import N_ROTORS, M4Model
@@ -30,6 +32,7 @@ from flightstack.topics import (ActuatorMotors, ControlAllocatorStatus, FailureD
                                 NmpcPlan, VehicleState)
 
 FAILURE_MODES = (0, 1, 2)
+_NO_RATES = np.zeros(3)  # the kernel's w_ref when the plan carries no rates (unused there)
 
 
 @dataclass(frozen=True)
@@ -61,11 +64,8 @@ class MixerOutputs:
     rate_torque_B: np.ndarray  # the rate loop's corrective torque
 
 
-_BITS = np.arange(N_ROTORS)
-
-
-def _bits(mask: int) -> np.ndarray:
-    return ((int(mask) >> _BITS) & 1).astype(bool)
+def _pwm_array(p: PwmConfig) -> np.ndarray:
+    return np.array([p.min_us, p.max_us, p.disarmed_us], dtype=float)
 
 
 class Mixer:
@@ -82,6 +82,7 @@ class Mixer:
         self._eta_key = None
         self._eta_cached: tuple | None = None
         self._plan_terms: tuple | None = None  # (plan, its checked and clamped terms)
+        self._pwm = _pwm_array(config.pwm)
 
     def configure(self, config: MixerConfig) -> None:
         if config.failure_mode not in FAILURE_MODES:
@@ -89,6 +90,7 @@ class Mixer:
         self.allocator.configure(config.allocator)
         self.rate.configure(config.rate)
         self.config = config
+        self._pwm = _pwm_array(config.pwm)
 
     @property
     def fallback_count(self) -> int:
@@ -112,18 +114,21 @@ class Mixer:
                 key += (np.asarray(failure.effectiveness, dtype=float).tobytes(),)
         if self._eta_cached is not None and key == self._eta_key:
             return self._eta_cached
-        stopped = np.zeros(n, dtype=bool)  # no rotor is switched off by the flight software
-        eta = np.ones(n)
+        # Plain floats: four numbers, a new view on most ticks (the estimate moves).
+        eta = [1.0] * n
         if failure is not None:
             if c.failure_mode == 1:
-                eta[_bits(failure.motor_failure_mask)] = 0.0
+                mask = int(failure.motor_failure_mask)
+                eta = [0.0 if (mask >> i) & 1 else 1.0 for i in range(n)]
             elif c.failure_mode == 2:
                 est = np.asarray(failure.effectiveness, dtype=float)
                 if est.shape == (n,) and all_finite(est):
-                    eta = np.minimum(np.maximum(est, 0.0), 1.0)
-                    eta[eta < c.eta_min] = 0.0
-        off = eta <= 0.0
-        view = (eta, stopped, off & ~stopped, int((off << _BITS).sum()), np.where(off, 1.0, eta))
+                    eta = [min(max(e, 0.0), 1.0) for e in est.tolist()]
+                    eta = [0.0 if e < c.eta_min else e for e in eta]
+        off = [e <= 0.0 for e in eta]
+        stopped = np.zeros(n, dtype=bool)  # no rotor is switched off by the flight software
+        view = (np.array(eta), stopped, np.array(off), sum(1 << i for i in range(n) if off[i]),
+                np.array([1.0 if o else e for o, e in zip(off, eta)]))
         self._eta_key, self._eta_cached = key, view
         return view
 
@@ -159,31 +164,63 @@ class Mixer:
         w = np.asarray(st.w_B, dtype=float)
         term = self.posture.at(phi, psi)
         mp, B_c = term.mass, term.B_c
-        wrench = B_c @ t_plan
         integrate = not inp.landed
         if inp.landed:
             self.rate.reset()
-        if w_ref is None:
-            rate_tau = np.zeros(3)
-        else:
-            r = self.rate.step(now_us, w_ref, w, mp.inertia_com_B, self._unallocated_tau, integrate)
-            rate_tau = r.torque_B
-        wrench[0:3] += rate_tau
         # The battery bounds what a rotor can deliver: allocate inside it, not into the plant's clip.
         scale = inp.thrust_scale if 0.0 < inp.thrust_scale <= 1.0 else 1.0
-        t_max = eta_alloc * (T_max * scale)
-        alloc = self.allocator.allocate(B_c, wrench, t_max, np.minimum(t_plan, t_max))
-        if not alloc.ok:
-            return self._hold(now_us, T_max, stopped, handled, joints)
-        T_cmd = alloc.t / eta_div
-        T_cmd[eta_alloc <= 0.0] = 0.0
-        T_cmd[removed] = c.probe_thrust_N
-        T_cmd = np.minimum(np.maximum(T_cmd, 0.0), T_max)
+        done, wrench, rate_tau, t_max, t_pref, tick = self._usual_tick(
+            now_us, B_c, t_plan, w_ref, w, mp.inertia_com_B, integrate, T_max, float(scale), eta_alloc, eta_div,
+            removed, stopped)
+        if done:
+            t, unalloc, sat, T_cmd, out = tick
+            self.allocator.accept(t)
+        else:
+            alloc = self.allocator.allocate(B_c, wrench, t_max, t_pref)
+            if not alloc.ok:
+                return self._hold(now_us, T_max, stopped, handled, joints)
+            t, unalloc, sat = alloc.t, alloc.unallocated, alloc.saturated
+            # Elementwise in plain floats (numpy's per-call cost on four numbers): t / eta, a
+            # rotor allocated nothing at 0, a removed one probed, all within [0, T_max].
+            probe = c.probe_thrust_N
+            T_cmd = np.array([min(max(probe if rm else (0.0 if ea <= 0.0 else ti / ed), 0.0), T_max)
+                              for ti, ed, ea, rm in zip(t.tolist(), eta_div.tolist(), eta_alloc.tolist(),
+                                                        removed.tolist())])
+            out = motor_outputs(T_cmd, T_max, True, stopped, c.pwm)
         self._last_T = T_cmd
-        self._unallocated_tau = alloc.unallocated[0:3]
-        out = motor_outputs(T_cmd, T_max, True, stopped, c.pwm)
-        return self._outputs(now_us, out, alloc.unallocated[0:3], alloc.unallocated[3:6], alloc.saturated,
-                             True, handled, joints, wrench, rate_tau, delivered=alloc.t)
+        self._unallocated_tau = unalloc[0:3]
+        return self._outputs(now_us, out, unalloc[0:3], unalloc[3:6], sat, True, handled, joints, wrench, rate_tau,
+                             delivered=t)
+
+    def _usual_tick(self, now_us, B_c, t_plan, w_ref, w, inertia, integrate, T_max, scale, eta_alloc, eta_div,
+                    removed, stopped):
+        """The rate loop, the wrench and, when the weighted least-squares answer lies inside the
+        thrust box, the whole allocation and motor outputs, in one compiled call
+        (tick_kernel.usual_tick). Returns (done, wrench, rate torque, t_max, t_pref, and when
+        done (t, unallocated, saturated, T_cmd, MotorOutputs))."""
+        c, f = self.config, np.ascontiguousarray
+        n = N_ROTORS
+        rate = self.rate
+        has_rates = w_ref is not None
+        if has_rates:
+            dt, a = rate.advance(now_us)
+            has_prev = rate.has_prev
+            rate.has_prev = True
+            w_ref = f(w_ref, dtype=float)
+        else:
+            dt = a = 0.0
+            has_prev = False
+            w_ref = _NO_RATES
+        wrench, rate_tau, t_max, t_pref = np.empty(6), np.empty(3), np.empty(n), np.empty(n)
+        t, unalloc, sat, T_cmd = np.empty(n), np.empty(6), np.empty(n, dtype=np.bool_), np.empty(n)
+        T_out, control, pwm_us = np.empty(n), np.empty(n), np.empty(n)
+        done = usual_tick(f(B_c, dtype=float), t_plan, has_rates, dt, a, w_ref, f(w, dtype=float),
+                          f(inertia, dtype=float), f(self._unallocated_tau, dtype=float), bool(integrate), has_prev,
+                          *rate.kernel_state(), eta_alloc, eta_div, removed, stopped, float(T_max), scale,
+                          self.allocator.sqrt_weights, float(c.probe_thrust_N), self._pwm, self.allocator.regulariser,
+                          wrench, rate_tau, t_max, t_pref, t, unalloc, sat, T_cmd, T_out, control, pwm_us) == DONE
+        tick = (t, unalloc, sat, T_cmd, MotorOutputs(T_out, control, pwm_us)) if done else None
+        return done, wrench, rate_tau, t_max, t_pref, tick
 
     def _hold(self, now_us, T_max, stopped, handled, joints) -> MixerOutputs:
         self.rejected_count += 1
@@ -208,7 +245,7 @@ class Mixer:
             a = np.asarray(a, dtype=float)
             if a.shape != (n,):
                 return np.zeros(n)
-            return np.clip(np.where(np.isfinite(a), a, 0.0), -lim, lim)
+            return np.array([min(max(x if math.isfinite(x) else 0.0, -lim), lim) for x in a.tolist()])
 
         terms = (ok, t_plan, clamp(plan.phi_acc), clamp(plan.psi_acc))
         self._plan_terms = (plan, terms)

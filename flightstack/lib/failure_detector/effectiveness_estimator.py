@@ -31,6 +31,7 @@ import numpy as np
 
 from flightstack.lib.allocation.posture import PostureTerms
 from flightstack.lib.failure_detector import kernels
+from flightstack.lib.finite import all_finite
 from flightstack.model.drag import drag_wrench_B, rotor_drag_coeff
 from flightstack.model.m4 import SPIN, M4Model
 
@@ -132,12 +133,14 @@ class EffectivenessEstimator:
         rated one, m4.battery_thrust_scale): a rotor asked for more than the pack can give is
         saturated, not failed."""
         T_cmd = np.asarray(T_cmd, dtype=float)
-        if not math.isfinite(float(T_cmd.sum())):
+        if not all_finite(T_cmd):
             T_cmd = np.nan_to_num(T_cmd, nan=0.0)
         t_max = self.model.limits.thrust_max_N * thrust_scale
-        T_cmd = np.minimum(np.maximum(T_cmd, 0.0), t_max)
         a = 1.0 - math.exp(-dt_s / self._alpha_motor_tau)
-        self.T_applied = np.minimum(self.T_applied + a * (T_cmd - self.T_applied), t_max)
+        # Four rotors: the same elementwise arithmetic in plain floats (numpy's per-call cost
+        # was most of this function's).
+        self.T_applied = np.array([min(Ta + a * (min(max(Tc, 0.0), t_max) - Ta), t_max)
+                                   for Ta, Tc in zip(self.T_applied.tolist(), T_cmd.tolist())])
 
     def _drag(self, term, v_air_B) -> np.ndarray:
         """The drag wrench (moment about the centre of mass, force; body axes) the model
@@ -145,9 +148,10 @@ class EffectivenessEstimator:
         delivered thrust T_applied eta."""
         if v_air_B is None or not self.config.drag:
             return self._no_drag
-        T = (self.T_applied * np.clip(self.eta, 0.0, 1.0)).tolist()
-        return np.array(drag_wrench_B(np.asarray(v_air_B, float).tolist(), term.rotor_n_B.tolist(),
-                                      term.rotor_r_B.tolist(), T, term.mass.com_B.tolist(), self._c_rotor))
+        T = [t * min(max(e, 0.0), 1.0) for t, e in zip(self.T_applied.tolist(), self.eta.tolist())]
+        v = v_air_B if isinstance(v_air_B, list) else np.asarray(v_air_B, float).tolist()
+        return np.array(drag_wrench_B(v, term.rotor_n_B.tolist(), term.rotor_r_B.tolist(), T,
+                                      term.mass.com_B.tolist(), self._c_rotor))
 
     def _sample_terms(self, accel_B, gyro_B, phi, psi, phi_rate, v_air_B=None):
         """Measured pieces at one sample: (f, w, Pi, H, B_c, T, diag I_c, m, drag wrench)."""
@@ -156,7 +160,7 @@ class EffectivenessEstimator:
         Pi, H = np.empty(3), np.empty(3)
         kernels.sample_terms(mp.mass_kg, mp.com_B, mp.inertia_com_B, mp.point_mass_kg, mp.point_r_B,
                              mp.point_dr_dphi, mp.point_leg, gyro_B, phi_rate, Pi, H)
-        return (accel_B, gyro_B, Pi, H, term.B_c, self.T_applied.copy(), np.diag(mp.inertia_com_B).copy(),
+        return (accel_B, gyro_B, Pi, H, term.B_c, self.T_applied.copy(), mp.inertia_com_B.diagonal().copy(),
                 mp.mass_kg, self._drag(term, v_air_B))
 
     def step(self, dt_s: float, accel_B: np.ndarray, gyro_B: np.ndarray, phi: np.ndarray, psi: np.ndarray,

@@ -21,7 +21,6 @@ from flightstack.lib.failure_detector.effectiveness_estimator import Effectivene
 from flightstack.lib.failure_detector.isolation import IsolationConfig, IsolationEvent, RotorFailureIsolator
 from flightstack.lib.failure_detector.sudden_loss import SuddenLoss, SuddenLossConfig, SuddenLossDetector
 from flightstack.lib.finite import all_finite
-from flightstack.lib.rotation import quat_to_dcm
 from flightstack.model.m4 import N_ROTORS, M4Model
 from flightstack.topics import FailureDetectorStatus, SensorImu, StatusText, VehicleState
 
@@ -47,6 +46,17 @@ class FailureDetectorInputs:
     armed: bool
     landed: bool = False
     thrust_scale: float = 1.0  # each rotor's maximum / rated at the measured battery voltage
+
+
+def body_velocity(q_NB, v_N) -> list[float]:
+    """R_NB' v_N in plain floats (the entries of rotation.quat_to_dcm, summed in the order
+    numpy's 3 x 3 product sums them): the velocity in body axes."""
+    w, x, y, z = np.asarray(q_NB, dtype=float).tolist()
+    v0, v1, v2 = np.asarray(v_N, dtype=float).tolist()
+    r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+    r10, r11, r12 = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+    r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+    return [r00 * v0 + r10 * v1 + r20 * v2, r01 * v0 + r11 * v1 + r21 * v2, r02 * v0 + r12 * v1 + r22 * v2]
 
 
 class FailureDetector:
@@ -132,7 +142,7 @@ class FailureDetector:
         self._was_armed = inp.armed
         for ts, T in inp.motor_commands:
             T = np.asarray(T, dtype=float)
-            if not math.isfinite(float(T.sum())):
+            if not all_finite(T):
                 T = np.nan_to_num(T, nan=0.0)
             self._cmds.append((int(ts), T))
         st = inp.state
@@ -140,7 +150,7 @@ class FailureDetector:
         sudden: list[SuddenLoss] = []
         v_air_B = None  # still air: the estimated velocity in body axes
         if self.estimator.config.drag and st is not None and st.velocity_valid and all_finite(st.v_N, st.q_NB):
-            v_air_B = quat_to_dcm(st.q_NB).T @ np.asarray(st.v_N, dtype=float)
+            v_air_B = body_velocity(st.q_NB, st.v_N)
         for imu in inp.imu:
             ts = int(imu.timestamp_sample_us)
             if self._t_imu_us is not None and ts <= self._t_imu_us:
@@ -161,10 +171,10 @@ class FailureDetector:
             else:
                 self.estimator.pause()
                 self.sudden.reset()
-        eta = np.clip(self.estimator.eta, 0.0, 1.0)
+        eta = np.minimum(np.maximum(self.estimator.eta, 0.0), 1.0)  # np.clip, without its wrapper
         for loss in sudden:
             self.isolator.flag(loss.rotor, now_us)
-        std = np.sqrt(np.maximum(np.diag(self.estimator.P), 0.0))
+        std = np.sqrt(np.maximum(self.estimator.P.diagonal(), 0.0))
         observable = self.estimator.T_applied >= c.min_judged_thrust_N
         events: list[IsolationEvent] = self.isolator.step(now_us, eta, enabled=self.learning and c.act_enabled,
                                                           std=std, observable=observable)

@@ -15,6 +15,7 @@ integrate further in that direction.
 """
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 
@@ -61,7 +62,7 @@ class RateController:
         """Forget the integrator and the derivative history (disarmed, landed)."""
         self._int = np.zeros(3)
         self._w_prev = np.zeros(3)
-        self._has_prev = False
+        self.has_prev = False
         self._dw_f = np.zeros(3)
         self._t_prev_us: int | None = None
 
@@ -76,20 +77,30 @@ class RateController:
 
     def step(self, now_us: int, w_ref_B: np.ndarray, w_B: np.ndarray, inertia_B: np.ndarray,
              unallocated_torque_B: np.ndarray | None = None, integrate: bool = True) -> RateOutput:
+        dt, a = self.advance(now_us)
+        u = _NO_TORQUE if unallocated_torque_B is None else _v3(unallocated_torque_B)
+        torque, e, frozen = np.empty(3), np.empty(3), np.zeros(3, dtype=np.bool_)
+        _rate_kernel(dt, a, _v3(w_ref_B), _v3(w_B), np.asarray(inertia_B, dtype=float), u, integrate,
+                     self.has_prev, *self.kernel_state(), torque, e, frozen)
+        self.has_prev = True
+        return RateOutput(torque, e, self._int.copy(), frozen)
+
+    def advance(self, now_us: int) -> tuple[float, float]:
+        """This step's (dt, derivative filter gain), the clock moved to now_us (step, or a
+        fused kernel that runs _rate_kernel itself: then has_prev goes True after it)."""
         c = self.config
         if self._t_prev_us is None or now_us <= self._t_prev_us:
             dt = c.dt_nominal_s
         else:
             dt = min((now_us - self._t_prev_us) * 1e-6, 5 * c.dt_nominal_s)
         self._t_prev_us = now_us
-        a = 1.0 - math.exp(-2 * math.pi * c.d_cutoff_hz * dt)
-        u = _NO_TORQUE if unallocated_torque_B is None else _v3(unallocated_torque_B)
-        torque, e, frozen = np.empty(3), np.empty(3), np.zeros(3, dtype=np.bool_)
-        _rate_kernel(dt, a, _v3(w_ref_B), _v3(w_B), np.asarray(inertia_B, dtype=float), u, integrate,
-                     self._has_prev, self._kp, self._ki, self._kd, self._kff, self._lim, c.aw_threshold_Nm,
-                     self._int, self._w_prev, self._dw_f, torque, e, frozen)
-        self._has_prev = True
-        return RateOutput(torque, e, self._int.copy(), frozen)
+        return dt, 1.0 - math.exp(-2 * math.pi * c.d_cutoff_hz * dt)
+
+    def kernel_state(self) -> tuple:
+        """_rate_kernel's gains and state arrays (kp, ki, kd, kff, lim, thr, integ, w_prev, dw_f),
+        the state updated in place by the kernel."""
+        return (self._kp, self._ki, self._kd, self._kff, self._lim, float(self.config.aw_threshold_Nm),
+                self._int, self._w_prev, self._dw_f)
 
 
 _NO_TORQUE = np.zeros(3)  # no unallocated torque reported: nothing to hold
@@ -132,7 +143,8 @@ def interpolate_rates(t_us: np.ndarray, w_B: np.ndarray, now_us: int) -> np.ndar
         return w_B[0].copy()
     if now_us >= t_us[-1]:
         return w_B[-1].copy()
-    k = int(np.searchsorted(t_us, now_us, side="right")) - 1
+    k = bisect.bisect_right(t_us.tolist(), now_us) - 1  # np.searchsorted(side="right"), in plain ints
     t0, t1 = float(t_us[k]), float(t_us[k + 1])
     s = (now_us - t0) / (t1 - t0) if t1 > t0 else 0.0
-    return w_B[k] + s * (w_B[k + 1] - w_B[k])
+    a, b = w_B[k].tolist(), w_B[k + 1].tolist()
+    return np.array([ai + s * (bi - ai) for ai, bi in zip(a, b)])
