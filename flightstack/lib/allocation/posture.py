@@ -118,10 +118,16 @@ class PostureTerms:
         self.model = model
         self._key: tuple | None = None
         self._term: Posture | None = None
+        self._phi_in = self._psi_in = None  # the arrays of the last call
         self.computed = 0  # how many postures were computed (tests, bench)
 
     def at(self, phi, psi) -> Posture:
         """The term at joint angles phi[4], psi[4] (rad), quantised to QUANTUM_RAD."""
+        if phi is self._phi_in and psi is self._psi_in:
+            # The same arrays as the last call (the detector and the mixer read one
+            # VehicleState each tick; topics are never written after publication).
+            return self._term
+        self._phi_in, self._psi_in = phi, psi
         steps = np.rint(np.concatenate((np.asarray(phi, dtype=float), np.asarray(psi, dtype=float))) * _PER_RAD)
         key = steps.tobytes()
         if key != self._key:

@@ -125,7 +125,8 @@ class EffectivenessEstimator:
 
     def pause(self) -> None:
         """Stop learning (on ground, disarmed): keep eta, forget the signal history."""
-        self._reset_signal()
+        if self._prev is not None or self.raw is not None:  # else nothing to forget (the filters
+            self._reset_signal()  # only move on a sample after one with a history)
 
     def propagate_motors(self, T_cmd: np.ndarray, dt_s: float, thrust_scale: float = 1.0) -> None:
         """Advance the rotor-lag model by dt with command T_cmd held (the plant's ZOH), each

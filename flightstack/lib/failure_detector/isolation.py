@@ -56,7 +56,7 @@ class RotorFailureIsolator:
 
     @property
     def mask(self) -> int:
-        return int(sum(1 << i for i in range(self.n) if self.flagged[i]))
+        return sum(1 << i for i, f in enumerate(self.flagged.tolist()) if f)
 
     def flag(self, i: int, now_us: int) -> None:
         """Flag rotor i now (a sudden loss proven by the fast path needs no trigger time)."""
@@ -80,24 +80,30 @@ class RotorFailureIsolator:
         observable: rotors carrying enough thrust to be judged (None: all)."""
         c = self.config
         events: list[IsolationEvent] = []
+        # Plain floats and bools: four rotors a tick, where numpy scalar indexing dominated.
+        etas = eta.tolist() if isinstance(eta, np.ndarray) else [float(x) for x in eta]
+        stds = None if std is None else (std.tolist() if isinstance(std, np.ndarray) else [float(x) for x in std])
+        obs = None if observable is None else [bool(x) for x in observable]
+        flagged = self.flagged.tolist()
+        settle_us = c.settle_s * 1e6
         for i in range(self.n):
-            e = float(eta[i])
-            e_hi = e + (c.confidence_k * float(std[i]) if std is not None else 0.0)
-            if observable is not None and not observable[i] and not self.flagged[i]:
+            e = float(etas[i])
+            e_hi = e + (c.confidence_k * float(stds[i]) if stds is not None else 0.0)
+            if obs is not None and not obs[i] and not flagged[i]:
                 e_hi = max(e_hi, c.threshold)  # asked for next to no thrust: nothing to judge
             h = self._history[i]
             h.append((now_us, e))
-            while h and now_us - h[0][0] > c.settle_s * 1e6:
+            while h and now_us - h[0][0] > settle_us:
                 h.popleft()
             if not enabled:
                 self._below_since[i] = self._above_since[i] = None
                 continue
-            if not self.flagged[i]:
+            if not flagged[i]:
                 if e_hi < c.threshold:
                     if self._below_since[i] is None:
                         self._below_since[i] = now_us
                     if now_us - self._below_since[i] >= c.trigger_s * 1e6:
-                        self.flagged[i] = True
+                        flagged[i] = self.flagged[i] = True
                         self.flag_time_us[i] = now_us
                         self._announced_loss[i] = None
                         self._above_since[i] = None
@@ -108,7 +114,7 @@ class RotorFailureIsolator:
                     if self._above_since[i] is None:
                         self._above_since[i] = now_us
                     if now_us - self._above_since[i] >= c.clear_s * 1e6:
-                        self.flagged[i] = False
+                        flagged[i] = self.flagged[i] = False
                         self._below_since[i] = None
                         if self._announced_loss[i] is not None:
                             events.append(IsolationEvent(i, f"Motor {i + 1} effectiveness restored", SEVERITY_INFO))
@@ -116,7 +122,7 @@ class RotorFailureIsolator:
                         continue
                 else:
                     self._above_since[i] = None
-            if self.flagged[i]:
+            if flagged[i]:
                 loss = min(max(1.0 - e, 0.0), 1.0)
                 settled = self._settled(i, now_us)
                 if self._announced_loss[i] is None:

@@ -265,6 +265,28 @@ def whiten(r, Phi, S, a, b):
 
 
 @njit(cache=True)
+def whiten_into_window(r, Phi, S, A, Bw, NIS):
+    """whiten(r, Phi, S) into the window's newest row (rows: samples, newest last), the older
+    rows shifted one back; returns the sample's nis, the window untouched when it is NaN."""
+    n = Phi.shape[1]
+    a, b = np.empty(n), np.empty(n)
+    nis = whiten(r, Phi, S, a, b)
+    if not math.isfinite(nis):
+        return nis
+    K = A.shape[0]
+    for k in range(K - 1):
+        NIS[k] = NIS[k + 1]
+        for i in range(n):
+            A[k, i] = A[k + 1, i]
+            Bw[k, i] = Bw[k + 1, i]
+    NIS[K - 1] = nis
+    for i in range(n):
+        A[K - 1, i] = a[i]
+        Bw[K - 1, i] = b[i]
+    return nis
+
+
+@njit(cache=True)
 def glr_best(A, Bw, NIS, count, loss_min, explain_max_per_dof, held):
     """The best sudden-loss candidate over every change point in the window (rows: samples,
     newest last, the last `count` valid) and rotor: (rotor, loss, g), rotor -1 when none.

@@ -53,6 +53,8 @@ class SuddenLossDetector:
         self.reset()
 
     def reset(self) -> None:
+        if getattr(self, "_pristine", False) and self._a.shape[0] == self.config.window:
+            return  # nothing happened since the last reset (every tick on the ground)
         w = self.config.window
         # The window's whitened terms per sample, newest last: a (w x n), b (w x n), nis (w).
         self._a = np.zeros((w, self.n))
@@ -63,10 +65,12 @@ class SuddenLossDetector:
         self._hold_until_s = np.full(self.n, -np.inf)
         self._t_start_s: float | None = None
         self.g_last = 0.0
+        self._pristine = True
 
     def step(self, t_s: float, r: np.ndarray, Phi: np.ndarray, S: np.ndarray) -> SuddenLoss | None:
         """One raw sample: residual r (6), regressor Phi (6 x n), covariance S (6 x 6)."""
         c = self.config
+        self._pristine = False
         if self._t_start_s is None:
             self._t_start_s = t_s
         if t_s - self._t_start_s < c.warmup_s:
@@ -75,14 +79,13 @@ class SuddenLossDetector:
             self.reset()
             self._t_start_s = t_s - c.warmup_s
         # Whitened residual and columns: a = Phi' S^-1 r, b = diag(Phi' S^-1 Phi), nis = r' S^-1 r.
-        a1, b1 = np.empty(self.n), np.empty(self.n)
-        nis1 = kernels.whiten(np.ascontiguousarray(r, dtype=float), np.ascontiguousarray(Phi, dtype=float),
-                              np.ascontiguousarray(S, dtype=float), a1, b1)
+        f = np.ascontiguousarray
+        # Whitened into the window's newest row (the others shifted one back) in one call.
+        nis1 = kernels.whiten_into_window(f(r, dtype=float), f(Phi, dtype=float), f(S, dtype=float),
+                                          self._a, self._b, self._nis)
         if not math.isfinite(nis1):  # S not positive definite: no test on this sample
             self.reset()
             return None
-        self._a[:-1], self._b[:-1], self._nis[:-1] = self._a[1:], self._b[1:], self._nis[1:]
-        self._a[-1], self._b[-1], self._nis[-1] = a1, b1, nis1
         self._count = min(self._count + 1, c.window)
         # Every change point at once (kernels.glr_best).
         i, loss, g = kernels.glr_best(self._a, self._b, self._nis, self._count, c.loss_min,

@@ -60,3 +60,13 @@ def test_batch_is_posture_term_at_each_perturbed_posture_bit_for_bit():
             if k > 0:
                 qk[k - 1] += h
             np.testing.assert_array_equal(Bs[k], posture_term(NOMINAL, qk[:4], qk[4:])[1])
+
+
+def test_the_same_arrays_again_are_the_same_term_new_values_a_new_one():
+    terms = PostureTerms(NOMINAL)
+    phi, psi = np.full(4, 0.4), np.full(4, 0.1)
+    t = terms.at(phi, psi)
+    assert terms.at(phi, psi) is t and terms.computed == 1
+    moved = terms.at(np.full(4, 0.6), psi)
+    assert moved is not t and terms.computed == 2 and moved.phi[0] == 0.6
+    assert terms.at(phi.copy(), psi).phi[0] == 0.4 and terms.computed == 3

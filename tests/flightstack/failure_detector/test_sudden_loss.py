@@ -86,3 +86,22 @@ def test_the_sample_the_loss_happened_in_does_not_shorten_the_jump(part):
     k, d = hits[0]
     assert d.rotor == rotor and onset <= k <= onset + 2
     assert d.loss == pytest.approx(1.0, abs=0.05)
+
+
+def test_whitening_into_the_window_is_whiten_and_a_shift():
+    from flightstack.lib.failure_detector import kernels
+    rng = np.random.default_rng(8)
+    A, Bw, nis = rng.normal(size=(5, 4)), rng.normal(size=(5, 4)), rng.normal(size=5)
+    r, Phi = rng.normal(size=6), rng.normal(size=(6, 4))
+    L = rng.normal(size=(6, 6))
+    S = L @ L.T + np.eye(6)
+    a, b = np.empty(4), np.empty(4)
+    want = kernels.whiten(r, Phi, S, a, b)
+    A2, B2, n2 = A.copy(), Bw.copy(), nis.copy()
+    assert kernels.whiten_into_window(r, Phi, S, A2, B2, n2) == want
+    np.testing.assert_array_equal(A2, np.vstack([A[1:], a]))
+    np.testing.assert_array_equal(B2, np.vstack([Bw[1:], b]))
+    np.testing.assert_array_equal(n2, np.append(nis[1:], want))
+    # Not positive definite: NaN, the window untouched.
+    assert np.isnan(kernels.whiten_into_window(r, Phi, -S, A2, B2, n2))
+    np.testing.assert_array_equal(A2, np.vstack([A[1:], a]))
