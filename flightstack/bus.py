@@ -11,7 +11,7 @@ The bus also keeps an optional tap (a callable) that sees every publication: the
 from __future__ import annotations
 
 from collections import deque
-from typing import Callable, Generic, Iterator, TypeVar
+from typing import Callable, Generic, TypeVar
 
 T = TypeVar("T")
 
@@ -21,10 +21,15 @@ class Subscription(Generic[T]):
         self.topic = topic
         self._queue: deque[T] = deque(maxlen=maxlen)
 
-    def drain(self) -> Iterator[T]:
+    def drain(self) -> list[T]:
+        """Every message since the last drain, oldest first (a list: most drains at 250 Hz
+        take one message or none, where a generator cost more than the copy)."""
         q = self._queue
-        while q:
-            yield q.popleft()
+        if not q:
+            return []
+        items = list(q)
+        q.clear()
+        return items
 
     def __len__(self) -> int:
         return len(self._queue)

@@ -47,7 +47,7 @@ class FailureDetectorModule:
         near_ground = (ld is not None and (ld.landed or ld.maybe_landed)) or \
             (nav is not None and nav.landing and low)
         inp = FailureDetectorInputs(
-            imu=list(self._imu.drain()), state=st,
+            imu=self._imu.drain(), state=st,
             motor_commands=[(m.timestamp_us, m.T) for m in self._motors.drain()],
             armed=vs is not None and vs.arming_state == ArmingState.ARMED,
             landed=bool(near_ground), thrust_scale=battery_share(self.params, b.latest(BatteryStatus)))
