@@ -80,6 +80,7 @@ class ControlAllocator:
         self.inexact_count = 0
         self.solves = 0
         self._eye = np.eye(n)
+        self._conditioned: tuple | None = None  # (GtG, well conditioned?) of the last ask
         self._set_weights(config)
 
     def _set_weights(self, c: AllocatorConfig) -> None:
@@ -257,8 +258,10 @@ class ControlAllocator:
     def _lexicographic(self, GtG, Gth, t_pref):
         """(M, b, lambda): the residual-only normal equations when GtG is well conditioned,
         else the regularised problem OSQP solves."""
-        ev = np.linalg.eigvalsh(GtG)
-        if not ev[0] > 1e-11 * ev[-1]:
+        memo = self._conditioned
+        if memo is None or memo[0] is not GtG:  # asked twice per QP tick for the same matrix
+            memo = self._conditioned = (GtG, bool(kernels.well_conditioned(np.ascontiguousarray(GtG))))
+        if not memo[1]:
             lam = self._lam
             return GtG + lam * self._eye, Gth + lam * t_pref, lam
         return GtG, Gth, 0.0

@@ -95,6 +95,14 @@ def weighted_least_squares(B, wrench, sqrt_w, axis, G, h, GtG, Gth, t_unc):
 
 
 @njit(cache=True)
+def well_conditioned(GtG):
+    """The normal matrix is well conditioned enough for the residual-only (lexicographic)
+    answer: smallest eigenvalue above 1e-11 of the largest (numpy's eigvalsh, one call)."""
+    ev = np.linalg.eigvalsh(GtG)
+    return ev[0] > 1e-11 * ev[-1]
+
+
+@njit(cache=True)
 def _masked_system(M, free, fixed, A):
     """A = M (free free') + diag(fixed): fixed variables become identity rows."""
     n = M.shape[0]

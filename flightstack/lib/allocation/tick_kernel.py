@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
-from flightstack.lib.allocation.kernels import solve_fixed, weighted_least_squares
+from flightstack.lib.allocation.kernels import solve_fixed, weighted_least_squares, well_conditioned
 from flightstack.lib.allocation.motor_output import _outputs_kernel
 from flightstack.lib.rate_control.rate_control import _rate_kernel
 
@@ -118,10 +118,9 @@ def _removed_at_zero(G, h, GtG, Gth, t_plan, t_max, lam, removed, tol_b, t):
     t_pref = np.empty(n)
     for i in range(n):
         t_pref[i] = min(max(min(t_plan[i], t_max[i]), 0.0), t_max[i])
-    ev = np.linalg.eigvalsh(GtG)
     M, b = GtG.copy(), Gth.copy()
     lam_used = 0.0
-    if not ev[0] > 1e-11 * ev[-1]:  # ill-conditioned: the regularised problem OSQP solves
+    if not well_conditioned(GtG):  # the regularised problem OSQP solves
         lam_used = lam
         for i in range(n):
             for j in range(n):

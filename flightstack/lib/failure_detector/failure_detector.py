@@ -159,7 +159,7 @@ class FailureDetector:
             dt = (ts - self._t_imu_us) * 1e-6 if self._t_imu_us is not None else 0.0
             self._t_imu_us = ts
             usable = st is not None and all_finite(imu.accel_B, imu.gyro_B, st.phi, st.psi, st.phi_rate)
-            thrust = float(self.estimator.T_applied.sum())
+            thrust = sum(self.estimator.T_applied.tolist())
             self.learning = bool(inp.armed and not inp.landed and usable and dt < 0.05
                                  and thrust >= c.min_thrust_to_weight * self.model.weight_N)
             if self.learning:
@@ -171,12 +171,15 @@ class FailureDetector:
             else:
                 self.estimator.pause()
                 self.sudden.reset()
-        eta = np.minimum(np.maximum(self.estimator.eta, 0.0), 1.0)  # np.clip, without its wrapper
+        # Four rotors: plain floats for what the isolator reads (np.clip, sqrt of the clipped
+        # variances and the thrust test, elementwise as before).
+        eta_l = [min(max(e, 0.0), 1.0) for e in self.estimator.eta.tolist()]
+        eta = np.array(eta_l)
         for loss in sudden:
             self.isolator.flag(loss.rotor, now_us)
-        std = np.sqrt(np.maximum(self.estimator.P.diagonal(), 0.0))
-        observable = self.estimator.T_applied >= c.min_judged_thrust_N
-        events: list[IsolationEvent] = self.isolator.step(now_us, eta, enabled=self.learning and c.act_enabled,
+        std = [math.sqrt(max(v, 0.0)) for v in self.estimator.P.diagonal().tolist()]
+        observable = [T >= c.min_judged_thrust_N for T in self.estimator.T_applied.tolist()]
+        events: list[IsolationEvent] = self.isolator.step(now_us, eta_l, enabled=self.learning and c.act_enabled,
                                                           std=std, observable=observable)
         for e in events:
             texts.append(StatusText(now_us, e.text, e.severity))

@@ -83,7 +83,8 @@ class RotorFailureIsolator:
         # Plain floats and bools: four rotors a tick, where numpy scalar indexing dominated.
         etas = eta.tolist() if isinstance(eta, np.ndarray) else [float(x) for x in eta]
         stds = None if std is None else (std.tolist() if isinstance(std, np.ndarray) else [float(x) for x in std])
-        obs = None if observable is None else [bool(x) for x in observable]
+        obs = None if observable is None else (observable.tolist() if isinstance(observable, np.ndarray)
+                                               else list(observable))
         flagged = self.flagged.tolist()
         settle_us = c.settle_s * 1e6
         for i in range(self.n):
