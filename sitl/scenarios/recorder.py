@@ -48,6 +48,7 @@ class FlightRecorder:
         self._last_reached = -1
         self.last_truth: GroundTruth | None = None
         self._last_eff: bytes | None = None
+        self._fdi_last: list[float] | None = None  # the values of the last row kept in fdi
         self.eff_changes: list[tuple[float, np.ndarray]] = []  # the plant's effectiveness, on change
 
     def __call__(self, msg) -> None:
@@ -82,10 +83,13 @@ class FlightRecorder:
             if not self.motors.t_s or msg.timestamp_us * 1e-6 - self.motors.t_s[-1] >= self.period_us * 1e-6:
                 self.motors.add(msg.timestamp_us * 1e-6, np.nan_to_num(msg.T))
         elif t is FailureDetectorStatus:
-            # Every change is kept: detection times are measured to the tick.
-            row = np.concatenate([msg.effectiveness, [msg.motor_failure_mask]])
-            if not self.fdi.rows or np.any(np.abs(row - self.fdi.rows[-1]) > 1e-3):
-                self.fdi.add(msg.timestamp_us * 1e-6, row)
+            # Every change is kept: detection times are measured to the tick. The test in
+            # plain floats (every tick at 250 Hz; numpy's per-call cost was most of it).
+            vals = np.asarray(msg.effectiveness, dtype=float).tolist() + [float(msg.motor_failure_mask)]
+            last = self._fdi_last
+            if last is None or len(last) != len(vals) or any(abs(a - b) > 1e-3 for a, b in zip(vals, last)):
+                self._fdi_last = vals
+                self.fdi.add(msg.timestamp_us * 1e-6, np.concatenate([msg.effectiveness, [msg.motor_failure_mask]]))
         elif t is VehicleStatus:
             if not self.nav_state.rows or self.nav_state.rows[-1] != (int(msg.nav_state), int(msg.arming_state)):
                 self.nav_state.add(msg.timestamp_us * 1e-6, (int(msg.nav_state), int(msg.arming_state)))
