@@ -95,7 +95,7 @@ def _fly_in_workers(names, scenarios, overrides, out_root, animate, n_workers, r
 
     run_local("sitl.scenarios.cli:fly_for_pool", specs, done, workers=n_workers)
     results = [by_id[s.run_id] for s in specs]
-    for spec, m in zip(specs, results):
+    for m in results:
         path = m.pop("_turn_path_N", None)
         if path is not None:
             turn_runs.append((m["scenario"], _SavedTruth(os.path.join(m["run_dir"], "truth.npz")),
