@@ -7,6 +7,11 @@ the whole stack per simulated second over CPU seconds of bare `stepSimulation` p
 simulated second (the same URDF and world, measured before and after the flight; the
 faster of the two counts). The breakdown gives each stage in us per simulated second.
 
+Building the simulation (the NMPC's problem, the URDF, the first loads of compiled code) is
+a fixed cost per process, not per simulated second: it is `startup_cpu_s`, and the
+per-second figures and shares are of the flight after it (`stack_vs_bare_with_startup`
+charges it to this 36 s flight as well).
+
 profile=True also records the flight with pyinstrument and writes `profile.html` and
 `profile.txt` into a run folder (`runs/bench-stack-<time>/`).
 """
@@ -41,9 +46,10 @@ def _fly(profile_dir: str | None):
     from sitl.scenarios.runner import run_scenario
     from sitl.scenarios.schema import load
 
-    endpoints, runners = [], []
+    endpoints, runners, built = [], [], []
 
     def attach_mavlink(sim):
+        built.append(time.process_time())
         from mavlink.endpoint import MavlinkEndpoint
         ep = MavlinkEndpoint(sim.bus, sim.params)
         ep.start()
@@ -72,7 +78,8 @@ def _fly(profile_dir: str | None):
             f.write(profiler.output_html())
         with open(os.path.join(profile_dir, "profile.txt"), "w") as f:
             f.write(profiler.output_text(unicode=True, color=False))
-    return m, runners[0].cpu_s if runners else {}, cpu, wall
+    startup = built[0] - c0 if built else 0.0
+    return m, runners[0].cpu_s if runners else {}, cpu - startup, wall, startup
 
 
 def run(profile: bool = False, out_root: str = "runs") -> dict:
@@ -81,7 +88,7 @@ def run(profile: bool = False, out_root: str = "runs") -> dict:
         from sitl.scenarios.run_folder import new_run_dir
         profile_dir = new_run_dir(out_root, "bench-stack")
     bare0 = bare_cpu_per_sim_s()
-    m, stages, cpu, wall = _fly(profile_dir)
+    m, stages, cpu, wall, startup = _fly(profile_dir)
     bare = min(bare0, bare_cpu_per_sim_s())
     sim_s = float(m.get("sim_time_s", 0.0))
     per_s = lambda c: round(1e6 * c / sim_s, 1) if sim_s > 0 else None  # noqa: E731
@@ -92,19 +99,20 @@ def run(profile: bool = False, out_root: str = "runs") -> dict:
                      "us_per_run": round(1e6 * v["cpu_s"] / max(v["runs"], 1), 1)} for k, v in bd.items()}
     for k, v in stages.items():
         breakdown[k] = {"us_per_sim_s": per_s(v), "share": round(v / cpu, 3)}
-    other = cpu - modules_cpu - staged  # harness, receive threads, recorder
+    other = cpu - modules_cpu - staged  # harness, receive threads, recorder (after start-up)
     breakdown["other"] = {"us_per_sim_s": per_s(other), "share": round(other / cpu, 3)}
     chain = sum(bd.get(k, {}).get("cpu_s", 0.0) for k in ("mixer", "failure_detector"))
     stack_per_s = cpu / sim_s if sim_s > 0 else float("nan")
     out = {
         "scenario": "stage2-waypoints, MAVLink telemetry on, CPU time",
         "sim_time_s": sim_s, "passed": m.get("passed"),
-        "cpu_s": round(cpu, 2), "wall_s": round(wall, 2),
-        "rtf_cpu": round(sim_s / cpu, 2) if cpu > 0 else None,
+        "cpu_s": round(cpu, 2), "startup_cpu_s": round(startup, 2), "wall_s": round(wall, 2),
+        "rtf_cpu": round(sim_s / (cpu + startup), 2) if cpu > 0 else None,
         "rtf_wall": round(sim_s / wall, 2) if wall > 0 else None,
         "bare_us_per_sim_s": round(1e6 * bare, 1),
         "stack_us_per_sim_s": round(1e6 * stack_per_s, 1),
         "stack_vs_bare": round(stack_per_s / bare, 2),
+        "stack_vs_bare_with_startup": round((cpu + startup) / sim_s / bare, 2) if sim_s > 0 else None,
         "plant_sensors_vs_bare": round((stages.get("plant", 0.0) + stages.get("sensors", 0.0)) / sim_s / bare, 2)
         if sim_s > 0 else None,
         "chain_250hz_share": round(chain / cpu, 3),
