@@ -93,7 +93,9 @@ def _fly_in_workers(names, scenarios, overrides, out_root, animate, n_workers, r
         by_id[row["run_id"]] = m
         report(m)
 
-    run_local("sitl.scenarios.cli:fly_for_pool", specs, done, workers=n_workers)
+    # The longest flights first, so the last to finish is a short one.
+    longest_first = sorted(specs, key=lambda sp: -scenarios[sp.index].duration_s)
+    run_local("sitl.scenarios.cli:fly_for_pool", longest_first, done, workers=n_workers)
     results = [by_id[s.run_id] for s in specs]
     for m in results:
         path = m.pop("_turn_path_N", None)
