@@ -15,6 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from flightstack.lib.nmpc import kernels
 from flightstack.lib.nmpc.config import NmpcConfig
 from flightstack.lib.nmpc.disturbance import DisturbanceObserver
 from flightstack.lib.nmpc.ocp import HorizonReference, Ocp
@@ -34,6 +35,18 @@ def sample_reference(ref: ReferenceTrajectory, t_us: np.ndarray) -> HorizonRefer
     v = np.asarray(ref.v_N, dtype=float).reshape(-1, 3)
     yaw = np.asarray(ref.yaw_rad, dtype=float).reshape(-1)
     t = np.asarray(t_us, dtype=float)
+    if ts.ndim == t.ndim == 1 and ts.size == len(p) == len(v) == yaw.size > 0:
+        # the usual tick (increasing times, yaw held) in one compiled call, numpy's numbers
+        P, V, Y = np.empty((t.size, 3)), np.empty((t.size, 3)), np.empty(t.size)
+        try:
+            if kernels.sample_reference(ts, p, v, yaw, t, P, V, Y):
+                return HorizonReference(P, V, Y)
+        except TypeError:  # an array of another layout (read-only, strided): numpy below
+            pass
+    return _sample_reference_numpy(ts, p, v, yaw, t)
+
+
+def _sample_reference_numpy(ts, p, v, yaw, t) -> HorizonReference:
     if ts.size == 1:
         n = t.size
         return HorizonReference(np.tile(p[0], (n, 1)), np.tile(v[0], (n, 1)), np.full(n, yaw[0]))

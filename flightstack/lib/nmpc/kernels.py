@@ -1,0 +1,181 @@
+"""Compiled per-tick arithmetic of the NMPC's Python side (numba, cached on disk).
+
+At 100 Hz on a 21-node horizon numpy's per-call cost outweighed the arithmetic of the
+reference sampling, the warm-start shift and the plan's clipping. Each kernel repeats
+numpy's own operations in numpy's order (np.interp, np.unwrap, np.mod, np.clip), so the
+results are the same to the last bit; the numpy code stays beside each caller for the cases
+the kernels decline. The signatures are explicit: compiled (or loaded from the cache) at
+import, never in flight; an array of another layout raises TypeError and takes the numpy path.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, types
+
+_F1, _F2 = "float64[::1]", "float64[:, ::1]"
+_I1 = "int64[::1]"
+_RO1 = types.Array(types.float64, 1, "C", readonly=True)  # the OCP's cached input bounds
+_TWO_PI = 2 * math.pi
+
+
+@njit("float64(float64, float64)", cache=True)
+def _mod(a, b):
+    """np.mod of two floats (npy_divmod's remainder: the sign of b, +0.0 for an exact zero)."""
+    m = np.fmod(a, b)
+    if m != 0.0:
+        if (b < 0.0) != (m < 0.0):
+            m += b
+    else:
+        m = math.copysign(0.0, b)
+    return m
+
+
+@njit(f"float64(float64, {_F1}, {_F2}, int64)", cache=True)
+def _interp_col(x, xp, fp, c):
+    """np.interp(x, xp, fp[:, c]) for one x and strictly increasing xp (numpy's arithmetic)."""
+    n = xp.size
+    if x != x:
+        return x
+    if x > xp[n - 1]:
+        return fp[n - 1, c]
+    if x < xp[0]:
+        return fp[0, c]
+    lo, hi = 0, n  # the last j with xp[j] <= x
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if x >= xp[mid]:
+            lo = mid + 1
+        else:
+            hi = mid
+    j = lo - 1
+    if j == n - 1 or xp[j] == x:
+        return fp[j, c]
+    slope = (fp[j + 1, c] - fp[j, c]) / (xp[j + 1] - xp[j])
+    r = slope * (x - xp[j]) + fp[j, c]
+    if r != r:  # numpy's retry from the right end of the interval
+        r = slope * (x - xp[j + 1]) + fp[j + 1, c]
+        if r != r and fp[j, c] == fp[j + 1, c]:
+            r = fp[j, c]
+    return r
+
+
+@njit(f"boolean({_F1}, {_F2}, {_F2}, {_F1}, {_F1}, {_F2}, {_F2}, {_F1})", cache=True)
+def sample_reference(ts, p, v, yaw, t, P, V, Y):
+    """P, V, Y = the reference (ts [n], p [n, 3], v [n, 3], yaw [n]) at times t [m], held
+    beyond its ends, yaw unwrapped before interpolation: np.tile for n = 1, else
+    np.interp per column and np.interp of np.unwrap(yaw). False (nothing trusted in the
+    outputs) unless n = 1 or ts strictly increases and every yaw is finite."""
+    n, m = ts.size, t.size
+    if n == 1:
+        for k in range(m):
+            for i in range(3):
+                P[k, i], V[k, i] = p[0, i], v[0, i]
+            Y[k] = yaw[0]
+        return True
+    for i in range(n):
+        if not math.isfinite(yaw[i]) or (i > 0 and not ts[i] > ts[i - 1]):
+            return False
+    up = np.empty((n, 1))  # np.unwrap(yaw), period 2 pi: corrections summed left to right
+    up[0, 0] = yaw[0]
+    acc = 0.0
+    for i in range(1, n):
+        dd = yaw[i] - yaw[i - 1]
+        ddmod = _mod(dd + math.pi, _TWO_PI) - math.pi
+        if ddmod == -math.pi and dd > 0.0:
+            ddmod = math.pi
+        ph = 0.0 if abs(dd) < math.pi else ddmod - dd
+        acc = ph if i == 1 else acc + ph
+        up[i, 0] = yaw[i] + acc
+    for k in range(m):
+        x = t[k]
+        for i in range(3):
+            P[k, i] = _interp_col(x, ts, p, i)
+            V[k, i] = _interp_col(x, ts, v, i)
+        Y[k] = _interp_col(x, ts, up, 0)
+    return True
+
+
+@njit(f"boolean({_F2}, {_F2}, {_F2}, {_F1}, float64, int64, int64, int64)", cache=True)
+def fill_xref(X, P, V, Y, yaw0, ip, iv, iy):
+    """X[:, ip:ip+3] = P, X[:, iv:iv+3] = V, X[:, iy] = each Y within pi of yaw0
+    (yaw0 + np.mod(Y - yaw0 + pi, 2 pi) - pi). False, with the yaw column untouched,
+    when some Y is not finite (yaw free there: the caller's numpy path)."""
+    m = X.shape[0]
+    for k in range(m):
+        for i in range(3):
+            X[k, ip + i] = P[k, i]
+            X[k, iv + i] = V[k, i]
+    for k in range(m):
+        if not math.isfinite(Y[k]):
+            return False
+    for k in range(m):
+        X[k, iy] = yaw0 + _mod(Y[k] - yaw0 + math.pi, _TWO_PI) - math.pi
+    return True
+
+
+@njit(f"void({_F2}, {_F2}, {_F2}, {_F2}, {_I1}, {_I1}, {_F1}, {_I1}, {_I1})", cache=True)
+def shift_iterate(X, U, act_u, act_c, jm, j, w, ju, jc):
+    """The warm start moved along its time axis: row k of X becomes
+    X[jm[k]] + w[k] (X[j[k]] - X[jm[k]]), of U and act_u row ju[k], of act_c row jc[k]."""
+    Xs = X.copy()
+    for k in range(X.shape[0]):
+        a, b, wk = jm[k], j[k], w[k]
+        for i in range(X.shape[1]):
+            x0 = Xs[a, i]
+            X[k, i] = x0 + wk * (Xs[b, i] - x0)
+    for A, idx in ((U, ju), (act_u, ju), (act_c, jc)):
+        As = A.copy()
+        for k in range(A.shape[0]):
+            for i in range(A.shape[1]):
+                A[k, i] = As[idx[k], i]
+
+
+@njit(f"float64({_F2}, {_F2}, int64, int64)", cache=True)
+def max_abs_change(X, X_before, c0, c1):
+    """np.abs(X[:, c0:c1] - X_before[:, c0:c1]).max(), NaN if any difference is NaN."""
+    r = 0.0
+    for k in range(X.shape[0]):
+        for i in range(c0, c1):
+            d = abs(X[k, i] - X_before[k, i])
+            if d != d:
+                return d
+            if d > r:
+                r = d
+    return r
+
+
+@njit("float64(float64, float64, float64)", cache=True)
+def _clip_to(x, lo, hi):
+    """np.clip of one float by bound arrays: max then min, a tie gives the bound (NaN kept)."""
+    if x == x:
+        x = x if x > lo else lo
+        if x == x:
+            x = x if x < hi else hi
+    return x
+
+
+@njit("float64(float64, float64, float64)", cache=True)
+def _clip_by(x, lo, hi):
+    """np.clip of one float by scalar bounds (numpy's other loop): a tie keeps x."""
+    x = x if x != x or x >= lo else lo
+    return x if x != x or x <= hi else hi
+
+
+@njit(types.void(types.float64[:, ::1], _RO1, _RO1), cache=True)
+def clip_rows(U, lo, hi):
+    """np.clip(U, lo, hi, out=U) for bounds lo, hi [ncols] (read-only) shared by every row."""
+    for k in range(U.shape[0]):
+        for i in range(U.shape[1]):
+            U[k, i] = _clip_to(U[k, i], lo[i], hi[i])
+
+
+@njit(f"float64[:, ::1]({_F2}, int64, int64, float64, float64)", cache=True)
+def clipped_columns(U, c0, c1, lo, hi):
+    """np.clip(U[:, c0:c1], lo, hi) for scalar bounds: a new array."""
+    out = np.empty((U.shape[0], c1 - c0))
+    for k in range(U.shape[0]):
+        for i in range(c0, c1):
+            out[k, i - c0] = _clip_by(U[k, i], lo, hi)
+    return out
