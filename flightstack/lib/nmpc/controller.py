@@ -10,6 +10,7 @@ the warm start is dropped.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 
@@ -35,14 +36,13 @@ def sample_reference(ref: ReferenceTrajectory, t_us: np.ndarray) -> HorizonRefer
     v = np.asarray(ref.v_N, dtype=float).reshape(-1, 3)
     yaw = np.asarray(ref.yaw_rad, dtype=float).reshape(-1)
     t = np.asarray(t_us, dtype=float)
-    if ts.ndim == t.ndim == 1 and ts.size == len(p) == len(v) == yaw.size > 0:
-        # the usual tick (increasing times, yaw held) in one compiled call, numpy's numbers
-        P, V, Y = np.empty((t.size, 3)), np.empty((t.size, 3)), np.empty(t.size)
-        try:
-            if kernels.sample_reference(ts, p, v, yaw, t, P, V, Y):
-                return HorizonReference(P, V, Y)
-        except TypeError:  # an array of another layout (read-only, strided): numpy below
-            pass
+    # the usual tick (increasing times, yaw held) in one compiled call, numpy's numbers
+    P, V, Y = np.empty((t.size, 3)), np.empty((t.size, 3)), np.empty(t.size)
+    try:
+        if kernels.sample_reference(ts, p, v, yaw, t, P, V, Y):
+            return HorizonReference(P, V, Y)
+    except (TypeError, ValueError):  # another layout or shape: numpy's answer or its error
+        pass
     return _sample_reference_numpy(ts, p, v, yaw, t)
 
 
@@ -88,6 +88,7 @@ class NmpcController:
         self._hold: tuple[np.ndarray, float] | None = None
         self.last_result: SolveResult | None = None
         self._t_rel_us: dict[int, np.ndarray] = {}  # plan node times relative to node k0
+        self._t_nodes_us = 1e6 * self.ocp.t_nodes
         self.tilt_max_rad = config.limits.tilt_max_rad  # the plan's roll/pitch bound now
 
     # ---- helpers ---------------------------------------------------------------------------
@@ -125,16 +126,15 @@ class NmpcController:
         X, U = res.X, res.U
         k0 = min(k0, N - 1)
         u0 = U[k0]
-        psi_acc = u0[L.psi_acc] if L.full else np.zeros(4)
         rel = self._t_rel_us.get(k0)
         if rel is None:
             rel = self._t_rel_us[k0] = np.round(1e6 * (self.ocp.t_nodes - self.ocp.t_nodes[k0])).astype(np.int64)
         t_nodes = now_us + rel
-        T_max = self.cfg.limits.thrust_max_N
-        T_plan = np.clip(U[:, L.T], 0.0, T_max)
+        T_plan = kernels.clipped_columns(U, L.T.start, L.T.stop, 0.0, self.cfg.limits.thrust_max_N)
         return NmpcPlan(
             timestamp_us=now_us, timestamp_sample_us=sample_us,
-            T=T_plan[k0].copy(), phi_acc=u0[L.phi_acc].copy(), psi_acc=np.asarray(psi_acc, dtype=float).copy(),
+            T=T_plan[k0].copy(), phi_acc=u0[L.phi_acc].copy(),
+            psi_acc=u0[L.psi_acc].copy() if L.full else np.zeros(4),
             dt_s=self.cfg.dt_s, t_us=t_nodes, w_B=X[:, L.w].copy(), euler=X[:, L.eul].copy(), p_N=X[:, L.p].copy(),
             T_plan=T_plan, phi_plan=X[:, L.phi].copy(),
             psi_plan=X[:, L.psi].copy() if L.full else np.zeros((N + 1, 4)),
@@ -168,7 +168,7 @@ class NmpcController:
                                         state.psi, state.phi_rate, state.psi_rate):
             return self._bad(now_us, sample_us)
         x0 = self.state_vector(state)
-        t_us = now_us + 1e6 * self.ocp.t_nodes
+        t_us = now_us + self._t_nodes_us
         if reference is None:
             # no reference: hold where we were when it went missing
             if self._hold is None:
@@ -185,7 +185,7 @@ class NmpcController:
         eta = None
         if effectiveness is not None and self.cfg.fault_info == "effectiveness":
             eta = np.asarray(effectiveness, dtype=float)
-            if eta.shape != (4,) or not np.all(np.isfinite(eta)):
+            if eta.shape != (4,) or not all(map(math.isfinite, eta.tolist())):
                 eta = None  # a broken estimate is no information, not a reason to stop
         lbu, ubu = self.ocp.input_bounds(eta, thrust_scale)
         Xref, Uref, Qw = self.ocp.reference(x0, href, ubu)
@@ -208,7 +208,7 @@ class NmpcController:
         late = self.cfg.deadline_us > 0 and solve_us > self.cfg.deadline_us
         if ok and not late:
             # inputs leave here inside their bounds, whatever the solver tolerances did
-            np.clip(res.U, lbu, ubu, out=res.U)
+            kernels.clip_rows(res.U, lbu, ubu)
             self._last, self._last_t_us = res, now_us
             plan = self._plan(now_us, sample_us, res, res.status, solve_time_us=solve_us)
         else:

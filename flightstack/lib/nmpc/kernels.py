@@ -4,8 +4,9 @@ At 100 Hz on a 21-node horizon numpy's per-call cost outweighed the arithmetic o
 reference sampling, the warm-start shift and the plan's clipping. Each kernel repeats
 numpy's own operations in numpy's order (np.interp, np.unwrap, np.mod, np.clip), so the
 results are the same to the last bit; the numpy code stays beside each caller for the cases
-the kernels decline. The signatures are explicit: compiled (or loaded from the cache) at
-import, never in flight; an array of another layout raises TypeError and takes the numpy path.
+the kernels decline. Each checks its shapes (ValueError: numba does not check bounds). The
+signatures are explicit: compiled, or loaded from the cache, at import and never in flight;
+an array of another layout (read-only, strided) raises TypeError.
 """
 from __future__ import annotations
 
@@ -68,6 +69,9 @@ def sample_reference(ts, p, v, yaw, t, P, V, Y):
     np.interp per column and np.interp of np.unwrap(yaw). False (nothing trusted in the
     outputs) unless n = 1 or ts strictly increases and every yaw is finite."""
     n, m = ts.size, t.size
+    if p.shape != (n, 3) or v.shape != (n, 3) or yaw.size != n or P.shape != (m, 3) or V.shape != (m, 3) \
+            or Y.size != m or n == 0:
+        raise ValueError("sample_reference: shapes disagree")
     if n == 1:
         for k in range(m):
             for i in range(3):
@@ -103,6 +107,9 @@ def fill_xref(X, P, V, Y, yaw0, ip, iv, iy):
     (yaw0 + np.mod(Y - yaw0 + pi, 2 pi) - pi). False, with the yaw column untouched,
     when some Y is not finite (yaw free there: the caller's numpy path)."""
     m = X.shape[0]
+    if P.shape != (m, 3) or V.shape != (m, 3) or Y.size != m or min(ip, iv, iy) < 0 \
+            or max(ip + 3, iv + 3, iy + 1) > X.shape[1]:
+        raise ValueError("fill_xref: shapes disagree")
     for k in range(m):
         for i in range(3):
             X[k, ip + i] = P[k, i]
@@ -119,8 +126,16 @@ def fill_xref(X, P, V, Y, yaw0, ip, iv, iy):
 def shift_iterate(X, U, act_u, act_c, jm, j, w, ju, jc):
     """The warm start moved along its time axis: row k of X becomes
     X[jm[k]] + w[k] (X[j[k]] - X[jm[k]]), of U and act_u row ju[k], of act_c row jc[k]."""
+    n = X.shape[0]
+    if jm.size != n or j.size != n or w.size != n or ju.size != U.shape[0] or ju.size != act_u.shape[0] \
+            or jc.size != act_c.shape[0] or U.shape[1] != act_u.shape[1]:
+        raise ValueError("shift_iterate: shapes disagree")
+    for idx, rows in ((jm, n), (j, n), (ju, U.shape[0]), (jc, act_c.shape[0])):
+        for k in range(idx.size):
+            if idx[k] < 0 or idx[k] >= rows:
+                raise ValueError("shift_iterate: row index out of range")
     Xs = X.copy()
-    for k in range(X.shape[0]):
+    for k in range(n):
         a, b, wk = jm[k], j[k], w[k]
         for i in range(X.shape[1]):
             x0 = Xs[a, i]
@@ -135,6 +150,8 @@ def shift_iterate(X, U, act_u, act_c, jm, j, w, ju, jc):
 @njit(f"float64({_F2}, {_F2}, int64, int64)", cache=True)
 def max_abs_change(X, X_before, c0, c1):
     """np.abs(X[:, c0:c1] - X_before[:, c0:c1]).max(), NaN if any difference is NaN."""
+    if X.shape != X_before.shape or c0 < 0 or c1 > X.shape[1]:
+        raise ValueError("max_abs_change: shapes disagree")
     r = 0.0
     for k in range(X.shape[0]):
         for i in range(c0, c1):
@@ -166,6 +183,8 @@ def _clip_by(x, lo, hi):
 @njit(types.void(types.float64[:, ::1], _RO1, _RO1), cache=True)
 def clip_rows(U, lo, hi):
     """np.clip(U, lo, hi, out=U) for bounds lo, hi [ncols] (read-only) shared by every row."""
+    if lo.size != U.shape[1] or hi.size != U.shape[1]:
+        raise ValueError("clip_rows: shapes disagree")
     for k in range(U.shape[0]):
         for i in range(U.shape[1]):
             U[k, i] = _clip_to(U[k, i], lo[i], hi[i])
@@ -174,6 +193,8 @@ def clip_rows(U, lo, hi):
 @njit(f"float64[:, ::1]({_F2}, int64, int64, float64, float64)", cache=True)
 def clipped_columns(U, c0, c1, lo, hi):
     """np.clip(U[:, c0:c1], lo, hi) for scalar bounds: a new array."""
+    if c0 < 0 or c1 < c0 or c1 > U.shape[1]:
+        raise ValueError("clipped_columns: columns out of range")
     out = np.empty((U.shape[0], c1 - c0))
     for k in range(U.shape[0]):
         for i in range(c0, c1):

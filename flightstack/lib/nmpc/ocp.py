@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flightstack.lib.nmpc import kernels
 from flightstack.lib.nmpc.config import NmpcConfig
 from flightstack.model.m4 import LEG_SIDE, N_ROTORS, M4Model
 from flightstack.model.rom import N_PARAM, Rom
@@ -153,20 +154,21 @@ class Ocp:
         """(Xref [N+1, nx], Uref [N, nu], Qw [N+1, nx]) for this tick."""
         L = self.L
         X = self._xref0.copy()  # joint angles at the posture reference
-        X[:, L.p], X[:, L.v] = href.p_N, href.v_N
         Qw = self.Qw
-        yaw = href.yaw
-        free = ~np.isfinite(yaw)
         yaw0 = x0[self.yaw_index]
-        # unwrap each reference yaw to within pi of the current yaw (no 2 pi detours)
-        if free.any():
-            X[:, self.yaw_index] = np.where(free, yaw0, yaw0 + np.mod(np.nan_to_num(yaw) - yaw0 + np.pi,
-                                                                        2 * np.pi) - np.pi)
-            if Qw[0, self.yaw_index] != 0.0:
-                Qw = Qw.copy()
-                Qw[free, self.yaw_index] = 0.0
-        else:
-            X[:, self.yaw_index] = yaw0 + np.mod(yaw - yaw0 + np.pi, 2 * np.pi) - np.pi
+        if not self._fill_held(X, href, yaw0):
+            X[:, L.p], X[:, L.v] = href.p_N, href.v_N
+            yaw = href.yaw
+            free = ~np.isfinite(yaw)
+            # unwrap each reference yaw to within pi of the current yaw (no 2 pi detours)
+            if free.any():
+                X[:, self.yaw_index] = np.where(free, yaw0, yaw0 + np.mod(np.nan_to_num(yaw) - yaw0 + np.pi,
+                                                                            2 * np.pi) - np.pi)
+                if Qw[0, self.yaw_index] != 0.0:
+                    Qw = Qw.copy()
+                    Qw[free, self.yaw_index] = 0.0
+            else:
+                X[:, self.yaw_index] = yaw0 + np.mod(yaw - yaw0 + np.pi, 2 * np.pi) - np.pi
         live = ubu[L.T] > 0.0
         key = live.tobytes()
         if self._uref_cache is None or self._uref_cache[0] != key:  # read-only, reused
@@ -176,6 +178,15 @@ class Ocp:
             U.flags.writeable = False
             self._uref_cache = (key, U)
         return X, self._uref_cache[1], Qw
+
+    def _fill_held(self, X: np.ndarray, href: HorizonReference, yaw0: float) -> bool:
+        """The usual tick of reference(), every yaw held, in one compiled call (the numpy
+        path's numbers); False leaves it to the numpy path: free yaw, another layout or shape."""
+        try:
+            return kernels.fill_xref(X, href.p_N, href.v_N, href.yaw, yaw0, self.L.p.start, self.L.v.start,
+                                     self.yaw_index)
+        except (TypeError, ValueError):
+            return False
 
     def hover_inputs(self) -> np.ndarray:
         u = np.zeros(self.nu)

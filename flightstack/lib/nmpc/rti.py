@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flightstack.lib.nmpc import codegen
+from flightstack.lib.nmpc import codegen, kernels
 from flightstack.lib.nmpc.ocp import Ocp
 
 log = logging.getLogger(__name__)
@@ -106,14 +106,11 @@ class RtiSolver:
                 j = np.clip(np.searchsorted(t, ts, side="right"), 1, len(t) - 1)
                 w = (ts - t[j - 1]) / (t[j] - t[j - 1])
                 ju = np.minimum(j[:-1] - 1, len(t) - 2)
-                self._shift_cache[key] = (j - 1, j, w[:, None], ju, np.clip(j[1:] - 2, 0, len(t) - 2))
-            jm, j, w, ju, jc = self._shift_cache[key]
-            X = be.X
-            X0 = X[jm]
-            be.X[:] = X0 + w * (X[j] - X0)
-            be.U[:] = be.U[ju]
-            be.act_u[:] = be.act_u[ju]
-            be.act_c[:] = be.act_c[jc]
+                jc = np.clip(j[1:] - 2, 0, len(t) - 2)
+                self._shift_cache[key] = tuple(np.ascontiguousarray(a, dtype=dt) for a, dt in (
+                    (j - 1, np.int64), (j, np.int64), (w, float), (ju, np.int64), (jc, np.int64)))
+            # X[jm] + w (X[j] - X[jm]) row by row; U, act_u rows ju; act_c rows jc
+            kernels.shift_iterate(be.X, be.U, be.act_u, be.act_c, *self._shift_cache[key])
         yi = self.ocp.yaw_index
         turns = round((yaw0 - float(be.X[0, yi])) / (2 * math.pi))
         if turns:
@@ -132,7 +129,7 @@ class RtiSolver:
         status = be.solve()
         try:
             for _ in range(3):
-                step = float(np.abs(be.X[:, eul] - saved[0][:, eul]).max()) if status in (0, 1) else np.inf
+                step = kernels.max_abs_change(be.X, saved[0], eul.start, eul.stop) if status in (0, 1) else np.inf
                 if step <= cfg.max_step_rad:
                     break
                 self.guarded_count += 1
