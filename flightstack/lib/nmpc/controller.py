@@ -65,6 +65,16 @@ def _sample_reference_numpy(ts, p, v, yaw, t) -> HorizonReference:
     return HorizonReference(P, V, Y)
 
 
+def _finite(U: np.ndarray, X: np.ndarray) -> bool:
+    """all_finite(U, X) in one compiled pass while every entry is below 1e300 in magnitude
+    (then no sum of them overflows, so all_finite's sums are finite exactly when the entries are)."""
+    try:
+        r = kernels.finite_below(U, X, 1e300)
+    except TypeError:  # arrays of another layout
+        r = -1
+    return all_finite(U, X) if r < 0 else r == 1
+
+
 class NmpcController:
     def __init__(self, model: M4Model, config: NmpcConfig, solver: str = "rti",
                  backend: str = "auto", cc: str | None = None):
@@ -130,7 +140,8 @@ class NmpcController:
         if rel is None:
             rel = self._t_rel_us[k0] = np.round(1e6 * (self.ocp.t_nodes - self.ocp.t_nodes[k0])).astype(np.int64)
         t_nodes = now_us + rel
-        T_plan = kernels.clipped_columns(U, L.T.start, L.T.stop, 0.0, self.cfg.limits.thrust_max_N)
+        T_plan = np.empty((N, L.T.stop - L.T.start))
+        kernels.clip_columns(U, L.T.start, 0.0, self.cfg.limits.thrust_max_N, T_plan)
         return NmpcPlan(
             timestamp_us=now_us, timestamp_sample_us=sample_us,
             T=T_plan[k0].copy(), phi_acc=u0[L.phi_acc].copy(),
@@ -204,7 +215,7 @@ class NmpcController:
         solve_us = int(1e6 * (time.perf_counter() - t0))
         self._prev_t_us = now_us
         self.last_result = res
-        ok = res.status != FAILED and all_finite(res.U, res.X)
+        ok = res.status != FAILED and _finite(res.U, res.X)
         late = self.cfg.deadline_us > 0 and solve_us > self.cfg.deadline_us
         if ok and not late:
             # inputs leave here inside their bounds, whatever the solver tolerances did

@@ -21,7 +21,7 @@ _RO1 = types.Array(types.float64, 1, "C", readonly=True)  # the OCP's cached inp
 _TWO_PI = 2 * math.pi
 
 
-@njit("float64(float64, float64)", cache=True)
+@njit(inline="always", cache=True)
 def _mod(a, b):
     """np.mod of two floats (npy_divmod's remainder: the sign of b, +0.0 for an exact zero)."""
     m = np.fmod(a, b)
@@ -33,33 +33,56 @@ def _mod(a, b):
     return m
 
 
-@njit(f"float64(float64, {_F1}, {_F2}, int64)", cache=True)
-def _interp_col(x, xp, fp, c):
-    """np.interp(x, xp, fp[:, c]) for one x and strictly increasing xp (numpy's arithmetic)."""
+@njit(inline="always", cache=True)
+def _interval(x, xp):
+    """np.interp's interval of x in strictly increasing xp: -2 for NaN, -1 before xp[0],
+    n - 1 from xp[-1] on (held), else the last j with xp[j] <= x."""
     n = xp.size
     if x != x:
-        return x
-    if x > xp[n - 1]:
-        return fp[n - 1, c]
+        return -2
+    if x >= xp[n - 1]:
+        return n - 1
     if x < xp[0]:
-        return fp[0, c]
-    lo, hi = 0, n  # the last j with xp[j] <= x
+        return -1
+    lo, hi = 0, n
     while lo < hi:
         mid = (lo + hi) >> 1
         if x >= xp[mid]:
             lo = mid + 1
         else:
             hi = mid
-    j = lo - 1
-    if j == n - 1 or xp[j] == x:
-        return fp[j, c]
-    slope = (fp[j + 1, c] - fp[j, c]) / (xp[j + 1] - xp[j])
-    r = slope * (x - xp[j]) + fp[j, c]
-    if r != r:  # numpy's retry from the right end of the interval
-        r = slope * (x - xp[j + 1]) + fp[j + 1, c]
-        if r != r and fp[j, c] == fp[j + 1, c]:
-            r = fp[j, c]
-    return r
+    return lo - 1
+
+
+@njit(inline="always", cache=True)
+def _interp_rows(t, xp, F, out):
+    """out[k] = np.interp(t[k], xp, F[:, c]) for every column c (xp strictly increasing):
+    numpy's slopes, its arithmetic slope (x - xp[j]) + f[j], its exact values at the
+    samples and held ends, and its retry from the right end when that gives NaN."""
+    n, nc = F.shape
+    S = np.empty((max(n - 1, 1), nc))
+    for j in range(n - 1):
+        dx = xp[j + 1] - xp[j]
+        for c in range(nc):
+            S[j, c] = (F[j + 1, c] - F[j, c]) / dx
+    for k in range(t.size):
+        x = t[k]
+        j = _interval(x, xp)
+        if j == -2:
+            out[k, :] = x
+        elif j == -1:
+            out[k, :] = F[0, :]
+        elif j == n - 1 or xp[j] == x:
+            out[k, :] = F[j, :]
+        else:
+            dx0, dx1 = x - xp[j], x - xp[j + 1]
+            for c in range(nc):
+                r = S[j, c] * dx0 + F[j, c]
+                if r != r:
+                    r = S[j, c] * dx1 + F[j + 1, c]
+                    if r != r and F[j, c] == F[j + 1, c]:
+                        r = F[j, c]
+                out[k, c] = r
 
 
 @njit(f"boolean({_F1}, {_F2}, {_F2}, {_F1}, {_F1}, {_F2}, {_F2}, {_F1})", cache=True)
@@ -81,9 +104,10 @@ def sample_reference(ts, p, v, yaw, t, P, V, Y):
     for i in range(n):
         if not math.isfinite(yaw[i]) or (i > 0 and not ts[i] > ts[i - 1]):
             return False
-    up = np.empty((n, 1))  # np.unwrap(yaw), period 2 pi: corrections summed left to right
-    up[0, 0] = yaw[0]
-    acc = 0.0
+    F = np.empty((n, 7))  # the columns to interpolate: p, v, np.unwrap(yaw)
+    F[:, 0:3], F[:, 3:6] = p, v
+    F[0, 6] = yaw[0]
+    acc = 0.0  # unwrap, period 2 pi: the corrections summed left to right (np.cumsum)
     for i in range(1, n):
         dd = yaw[i] - yaw[i - 1]
         ddmod = _mod(dd + math.pi, _TWO_PI) - math.pi
@@ -91,13 +115,10 @@ def sample_reference(ts, p, v, yaw, t, P, V, Y):
             ddmod = math.pi
         ph = 0.0 if abs(dd) < math.pi else ddmod - dd
         acc = ph if i == 1 else acc + ph
-        up[i, 0] = yaw[i] + acc
-    for k in range(m):
-        x = t[k]
-        for i in range(3):
-            P[k, i] = _interp_col(x, ts, p, i)
-            V[k, i] = _interp_col(x, ts, v, i)
-        Y[k] = _interp_col(x, ts, up, 0)
+        F[i, 6] = yaw[i] + acc
+    out = np.empty((m, 7))
+    _interp_rows(t, ts, F, out)
+    P[:, :], V[:, :], Y[:] = out[:, 0:3], out[:, 3:6], out[:, 6]
     return True
 
 
@@ -163,7 +184,7 @@ def max_abs_change(X, X_before, c0, c1):
     return r
 
 
-@njit("float64(float64, float64, float64)", cache=True)
+@njit(inline="always", cache=True)
 def _clip_to(x, lo, hi):
     """np.clip of one float by bound arrays: max then min, a tie gives the bound (NaN kept)."""
     if x == x:
@@ -173,7 +194,7 @@ def _clip_to(x, lo, hi):
     return x
 
 
-@njit("float64(float64, float64, float64)", cache=True)
+@njit(inline="always", cache=True)
 def _clip_by(x, lo, hi):
     """np.clip of one float by scalar bounds (numpy's other loop): a tie keeps x."""
     x = x if x != x or x >= lo else lo
@@ -190,13 +211,40 @@ def clip_rows(U, lo, hi):
             U[k, i] = _clip_to(U[k, i], lo[i], hi[i])
 
 
-@njit(f"float64[:, ::1]({_F2}, int64, int64, float64, float64)", cache=True)
-def clipped_columns(U, c0, c1, lo, hi):
-    """np.clip(U[:, c0:c1], lo, hi) for scalar bounds: a new array."""
-    if c0 < 0 or c1 < c0 or c1 > U.shape[1]:
-        raise ValueError("clipped_columns: columns out of range")
-    out = np.empty((U.shape[0], c1 - c0))
+@njit(f"void({_F2}, int64, float64, float64, {_F2})", cache=True)
+def clip_columns(U, c0, lo, hi, out):
+    """out = np.clip(U[:, c0:c0 + out.shape[1]], lo, hi) for scalar bounds."""
+    if out.shape[0] != U.shape[0] or c0 < 0 or c0 + out.shape[1] > U.shape[1]:
+        raise ValueError("clip_columns: shapes disagree")
     for k in range(U.shape[0]):
-        for i in range(c0, c1):
-            out[k, i - c0] = _clip_by(U[k, i], lo, hi)
-    return out
+        for i in range(out.shape[1]):
+            out[k, i] = _clip_by(U[k, c0 + i], lo, hi)
+
+
+@njit(f"boolean({_F2}, {_F2}, {_F1})", cache=True)
+def horizon_finite(P, V, Y):
+    """Every entry of P and V finite and no Y infinite (NaN yaw: free)."""
+    for A in (P, V):
+        for k in range(A.shape[0]):
+            for i in range(A.shape[1]):
+                if not math.isfinite(A[k, i]):
+                    return False
+    for k in range(Y.size):
+        if math.isinf(Y[k]):
+            return False
+    return True
+
+
+@njit(f"int64({_F2}, {_F2}, float64)", cache=True)
+def finite_below(A, B, bound):
+    """0 if some entry of A or B is not finite, else 1 if every |entry| < bound, else -1."""
+    r = 1
+    for M in (A, B):
+        for k in range(M.shape[0]):
+            for i in range(M.shape[1]):
+                x = M[k, i]
+                if not math.isfinite(x):
+                    return 0
+                if abs(x) >= bound:
+                    r = -1
+    return r

@@ -34,8 +34,12 @@ class HorizonReference:
         return cls(p, np.zeros((n, 3)), np.full(n, float(yaw)))
 
     def is_finite(self) -> bool:
-        return bool(np.all(np.isfinite(self.p_N)) and np.all(np.isfinite(self.v_N))
-                    and not np.any(np.isinf(self.yaw)))
+        """Position and velocity finite, yaw never infinite (NaN: free)."""
+        try:
+            return kernels.horizon_finite(self.p_N, self.v_N, self.yaw)  # one compiled pass
+        except TypeError:  # arrays of another layout
+            return bool(np.all(np.isfinite(self.p_N)) and np.all(np.isfinite(self.v_N))
+                        and not np.any(np.isinf(self.yaw)))
 
 
 class Ocp:

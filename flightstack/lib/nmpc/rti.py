@@ -123,20 +123,25 @@ class RtiSolver:
         cfg = self.ocp.cfg
         eul = self.ocp.L.eul
         saved = self._saved
-        for dst, src in zip(saved, (be.X, be.U, be.act_u, be.act_c)):
-            np.copyto(dst, src)
-        px, pu = be.opt[4], be.opt[5]
+        saved[0][...], saved[1][...], saved[2][...], saved[3][...] = be.X, be.U, be.act_u, be.act_c
+
+        def wild(status: int) -> bool:
+            return not (status in (0, 1) and
+                        kernels.max_abs_change(be.X, saved[0], eul.start, eul.stop) <= cfg.max_step_rad)
+
         status = be.solve()
+        if not wild(status):
+            return status  # the usual tick: one QP
+        px, pu = be.opt[4], be.opt[5]
         try:
-            for _ in range(3):
-                step = kernels.max_abs_change(be.X, saved[0], eul.start, eul.stop) if status in (0, 1) else np.inf
-                if step <= cfg.max_step_rad:
-                    break
+            for n in range(3):
                 self.guarded_count += 1
-                be.X[:], be.U[:], be.act_u[:], be.act_c[:] = saved
+                be.X[...], be.U[...], be.act_u[...], be.act_c[...] = saved
                 be.opt[4] *= 10.0
                 be.opt[5] *= 10.0
                 status = be.solve()
+                if n == 2 or not wild(status):
+                    break
         finally:
             be.opt[4], be.opt[5] = px, pu
         return status
@@ -152,13 +157,13 @@ class RtiSolver:
             be.act_c[:] = 0.0
         else:
             self._shift(elapsed_s, float(x0[self.ocp.yaw_index]))
-        be.x0[:] = x0
-        be.Xref[:] = Xref
-        be.Uref[:] = Uref
-        be.Qw[:] = Qw
-        be.lbu[:] = lbu
-        be.ubu[:] = ubu
-        be.P[:] = P
+        be.x0[...] = x0
+        be.Xref[...] = Xref
+        be.Uref[...] = Uref
+        be.Qw[...] = Qw
+        be.lbu[...] = lbu
+        be.ubu[...] = ubu
+        be.P[...] = P
         status = self._solve_guarded(be)
         info = be.info_dict()
         ok = status in (0, 1)

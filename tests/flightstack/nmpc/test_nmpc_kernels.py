@@ -156,10 +156,37 @@ def test_step_size_and_clips_match_numpy():
     U[1, :4] = [-0.0, 0.0, 5.0, -5.0]
     # numpy's two loops part on ties of signed zeros: scalar bounds keep x, arrays give the bound
     for a, b in ((0.0, 0.3), (-0.0, 0.0), (-1.0, -0.0), (0.3, 0.1), (np.nan, 1.0), (0.0, np.nan)):
-        assert same_bits(kernels.clipped_columns(U, 0, 4, a, b), np.clip(U[:, 0:4], a, b))
+        out = np.empty((20, 4))
+        kernels.clip_columns(U, 0, a, b, out)
+        assert same_bits(out, np.clip(U[:, 0:4], a, b))
     U[2, :4] = [0.0, -0.0, 0.0, -0.0]
     lo[2:4], hi[0] = -0.0, -0.0
     lo.flags.writeable = hi.flags.writeable = False  # as the OCP hands them out
     want = np.clip(U, lo, hi)
     kernels.clip_rows(U, lo, hi)
     assert same_bits(U, want)
+
+
+def test_finiteness_checks_agree_with_numpy_and_all_finite():
+    from flightstack.lib.finite import all_finite
+    from flightstack.lib.nmpc.controller import _finite
+    from flightstack.lib.nmpc.ocp import HorizonReference
+    P, V, Y = np.zeros((21, 3)), np.ones((21, 3)), np.zeros(21)
+    assert HorizonReference(P, V, Y).is_finite()
+    Y[3] = np.nan  # free yaw is finite enough
+    assert HorizonReference(P, V, Y).is_finite()
+    for arr, i, bad in ((Y, 4, np.inf), (P, (2, 1), np.nan), (V, (20, 2), -np.inf)):
+        arr[i] = bad
+        assert not HorizonReference(P, V, Y).is_finite()
+        assert not HorizonReference(P.tolist(), V, Y).is_finite()  # the numpy path agrees
+        arr[i] = 0.0
+    U, X = np.zeros((20, 12)), np.zeros((21, 26))
+    assert _finite(U, X) and kernels.finite_below(U, X, 1e300) == 1
+    X[5, 5] = np.nan
+    assert not _finite(U, X) and kernels.finite_below(U, X, 1e300) == 0
+    # entries large enough for all_finite's sums to overflow: its answer, not the entries'
+    X[5, 5], U[0, :2] = 0.0, 1.5e308
+    assert kernels.finite_below(U, X, 1e300) == -1
+    assert _finite(U, X) == all_finite(U, X) is False
+    U[0, 1] = -1.5e308
+    assert _finite(U, X) == all_finite(U, X) is True
