@@ -187,6 +187,7 @@ def test_finiteness_checks_agree_with_numpy_and_all_finite():
     # entries large enough for all_finite's sums to overflow: its answer, not the entries'
     X[5, 5], U[0, :2] = 0.0, 1.5e308
     assert kernels.finite_below(U, X, 1e300) == -1
-    assert _finite(U, X) == all_finite(U, X) is False
-    U[0, 1] = -1.5e308
-    assert _finite(U, X) == all_finite(U, X) is True
+    with np.errstate(over="ignore"):
+        assert _finite(U, X) == all_finite(U, X) is False
+        U[0, 1] = -1.5e308
+        assert _finite(U, X) == all_finite(U, X) is True
