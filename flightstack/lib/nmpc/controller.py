@@ -65,14 +65,15 @@ def _sample_reference_numpy(ts, p, v, yaw, t) -> HorizonReference:
     return HorizonReference(P, V, Y)
 
 
-def _finite(U: np.ndarray, X: np.ndarray) -> bool:
-    """all_finite(U, X) in one compiled pass while every entry is below 1e300 in magnitude
-    (then no sum of them overflows, so all_finite's sums are finite exactly when the entries are)."""
+def _finite(*arrays: np.ndarray) -> bool:
+    """all_finite(*arrays) for 2 or 8 arrays, in one compiled pass while every entry is below
+    1e300 in magnitude: then no sum of them overflows, so all_finite's sums are finite exactly
+    when the entries are. Its own answer otherwise, and for what is not a float64 array."""
     try:
-        r = kernels.finite_below(U, X, 1e300)
-    except TypeError:  # arrays of another layout
+        r = kernels.finite_below(tuple(a.ravel() for a in arrays), 1e300)
+    except (TypeError, AttributeError):
         r = -1
-    return all_finite(U, X) if r < 0 else r == 1
+    return all_finite(*arrays) if r < 0 else r == 1
 
 
 class NmpcController:
@@ -175,8 +176,8 @@ class NmpcController:
             plan = self._zero_plan(now_us, sample_us)
             self._last_plan = plan
             return plan
-        if state is None or not all_finite(state.p_N, state.v_N, state.q_NB, state.w_B, state.phi,
-                                        state.psi, state.phi_rate, state.psi_rate):
+        if state is None or not _finite(state.p_N, state.v_N, state.q_NB, state.w_B, state.phi,
+                                     state.psi, state.phi_rate, state.psi_rate):
             return self._bad(now_us, sample_us)
         x0 = self.state_vector(state)
         t_us = now_us + self._t_nodes_us

@@ -235,16 +235,16 @@ def horizon_finite(P, V, Y):
     return True
 
 
-@njit(f"int64({_F2}, {_F2}, float64)", cache=True)
-def finite_below(A, B, bound):
-    """0 if some entry of A or B is not finite, else 1 if every |entry| < bound, else -1."""
+@njit([types.int64(types.UniTuple(types.float64[::1], n), types.float64) for n in (2, 8)], cache=True)
+def finite_below(arrays, bound):
+    """0 if some entry of the arrays is not finite, else 1 if every |entry| < bound, else -1
+    (tuples of 2 or 8 vectors: the solution, the vehicle state)."""
     r = 1
-    for M in (A, B):
-        for k in range(M.shape[0]):
-            for i in range(M.shape[1]):
-                x = M[k, i]
-                if not math.isfinite(x):
-                    return 0
-                if abs(x) >= bound:
-                    r = -1
+    for a in arrays:
+        for i in range(a.size):
+            x = a[i]
+            if not math.isfinite(x):
+                return 0
+            if abs(x) >= bound:
+                r = -1
     return r

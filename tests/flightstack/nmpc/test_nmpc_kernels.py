@@ -181,12 +181,20 @@ def test_finiteness_checks_agree_with_numpy_and_all_finite():
         assert not HorizonReference(P.tolist(), V, Y).is_finite()  # the numpy path agrees
         arr[i] = 0.0
     U, X = np.zeros((20, 12)), np.zeros((21, 26))
-    assert _finite(U, X) and kernels.finite_below(U, X, 1e300) == 1
+    assert _finite(U, X) and kernels.finite_below((U.ravel(), X.ravel()), 1e300) == 1
     X[5, 5] = np.nan
-    assert not _finite(U, X) and kernels.finite_below(U, X, 1e300) == 0
+    assert not _finite(U, X) and kernels.finite_below((U.ravel(), X.ravel()), 1e300) == 0
+    state = [np.ones(n) for n in (3, 3, 4, 3, 4, 4, 4, 4)]
+    assert _finite(*state)
+    state[6][2] = -np.inf
+    assert not _finite(*state) and not all_finite(*state)
+    state[6] = [0.0, 1.0, 2.0, 3.0]  # a list: all_finite decides
+    assert _finite(*state) and all_finite(*state)
+    state[6] = ["a"] * 4
+    assert not _finite(*state) and not all_finite(*state)
     # entries large enough for all_finite's sums to overflow: its answer, not the entries'
     X[5, 5], U[0, :2] = 0.0, 1.5e308
-    assert kernels.finite_below(U, X, 1e300) == -1
+    assert kernels.finite_below((U.ravel(), X.ravel()), 1e300) == -1
     with np.errstate(over="ignore"):
         assert _finite(U, X) == all_finite(U, X) is False
         U[0, 1] = -1.5e308
