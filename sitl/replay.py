@@ -54,7 +54,7 @@ def _run_folder(path: str) -> str:
 
 def replay_folder(folder: str, out_dir: str | None) -> dict:
     from sitl.scenarios.recorder import FlightRecorder
-    from sitl.scenarios.run_folder import write_trace
+    from sitl.scenarios.run_folder import read_truth, write_trace
     from sitl.sim import SimOptions, Simulation
 
     if out_dir:
@@ -86,19 +86,19 @@ def replay_folder(folder: str, out_dir: str | None) -> dict:
     sim.close()
     if out_dir:
         write_trace(out_dir, sim, rec)
-    old = np.load(os.path.join(folder, "truth.npz"))
+    t_old, X_old = read_truth(folder)
     t_new, X_new = rec.truth.arrays()
-    n = min(len(old["t"]), len(t_new))
+    n = min(len(t_old), len(t_new))
     report = {"original": folder, "replay": out_dir, "samples": int(n),
               "inputs_replayed": len(entries)}
     if n == 0:
         raise ReplayError(f"{folder}: the original run recorded no ground truth")
-    d = np.abs(old["X"][:n] - X_new[:n])
-    report["time_match"] = bool(np.array_equal(old["t"][:n], t_new[:n]))
+    d = np.abs(X_old[:n] - X_new[:n])
+    report["time_match"] = bool(np.array_equal(t_old[:n], t_new[:n]))
     report["max_diff"] = {"position_m": float(d[:, 0:3].max()), "velocity_m_s": float(d[:, 3:6].max()),
                           "euler_rad": float(d[:, 6:9].max()), "body_rate_rad_s": float(d[:, 9:12].max()),
                           "any": float(d.max())}
-    report["bit_identical"] = bool(report["time_match"] and d.max() == 0.0 and len(old["t"]) == len(t_new))
+    report["bit_identical"] = bool(report["time_match"] and d.max() == 0.0 and len(t_old) == len(t_new))
     report["_recorder"] = rec
     return report
 

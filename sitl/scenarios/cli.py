@@ -7,7 +7,7 @@ import os
 import sys
 
 from flightstack import mav_enums as mav
-from sitl.scenarios.run_folder import json_default, new_run_dir, public
+from sitl.scenarios.run_folder import json_default, new_run_dir, public, read_truth
 from sitl.scenarios.runner import run_scenario
 from sitl.scenarios.schema import ScenarioError, apply_overrides, load, parse_set_args
 from sitl.scenarios.summary import summary_header, summary_row
@@ -43,7 +43,7 @@ def run_scenarios_cli(name: str, sets: list[str], seed: int | None, json_out: bo
             out_dir = new_run_dir(out_root, scn.name)
             m = run_scenario(scn, out_dir=out_dir, progress=not json_out, animate=animate, view=view)
             if scn.kind == "turn" and m.get("_plan") is not None:
-                turn_runs.append((scn.name, m["_recorder"], m.get("t0_s", 0.0), m["_plan"].path_N))
+                turn_runs.append((scn.name, *m["_recorder"].truth.arrays(), m.get("t0_s", 0.0), m["_plan"].path_N))
             results.append(m)
             report(m)
     else:
@@ -100,8 +100,8 @@ def _fly_in_workers(names, scenarios, overrides, out_root, animate, n_workers, r
     for m in results:
         path = m.pop("_turn_path_N", None)
         if path is not None:
-            turn_runs.append((m["scenario"], _SavedTruth(os.path.join(m["run_dir"], "truth.npz")),
-                              m.get("t0_s", 0.0), np.asarray(path, dtype=float)))
+            turn_runs.append((m["scenario"], *read_truth(m["run_dir"]), m.get("t0_s", 0.0),
+                              np.asarray(path, dtype=float)))
     return results
 
 
@@ -119,19 +119,6 @@ def fly_for_pool(overrides: dict, seed: int) -> dict:
     if scn.kind == "turn" and m.get("_plan") is not None:
         out["_turn_path_N"] = m["_plan"].path_N.tolist()
     return out
-
-
-class _SavedTruth:
-    """A finished run's ground truth read back from its truth.npz, shaped as the recorder's."""
-
-    def __init__(self, path: str):
-        import numpy as np
-        with np.load(path) as d:
-            self._t, self._X = d["t"], d["X"]
-        self.truth = self
-
-    def arrays(self):
-        return self._t, self._X
 
 
 # What a user expects of any flight when they gave no criteria: it did not crash, it stayed

@@ -72,11 +72,11 @@ def render(rec: FlightRecorder, t0_s: float, path_N: np.ndarray, faults, out_dir
     return files
 
 
-def turn_overlay(runs: list[tuple[str, FlightRecorder, float, np.ndarray]], out_path: str) -> str:
-    """One figure with every turn: path, speed, yaw rate and cross-track error."""
+def turn_overlay(runs: list[tuple[str, np.ndarray, np.ndarray, float, np.ndarray]], out_path: str) -> str:
+    """One figure with every turn (name, truth times, truth states, t0, path): path, speed,
+    yaw rate and cross-track error."""
     fig, axes = plt.subplots(2, 2, figsize=(11, 8))
-    for name, rec, t0, path in runs:
-        t_abs, X = rec.truth.arrays()
+    for name, t_abs, X, t0, path in runs:
         if X.size == 0:
             continue
         t = t_abs - t0

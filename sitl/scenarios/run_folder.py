@@ -28,6 +28,12 @@ def write_trace(out_dir: str, sim, rec: FlightRecorder) -> None:
     np.savez(os.path.join(out_dir, "truth.npz"), t=t, X=X)
 
 
+def read_truth(out_dir: str) -> tuple[np.ndarray, np.ndarray]:
+    """(t, X) as write_trace saved them."""
+    with np.load(os.path.join(out_dir, "truth.npz")) as d:
+        return d["t"], d["X"]
+
+
 def write_run_folder(out_dir, scn, m, rec, plan, resolved, animate) -> None:
     import tomli_w
 
