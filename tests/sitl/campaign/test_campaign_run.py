@@ -30,7 +30,9 @@ def rows(out):
         return list(csv.DictReader(f))
 
 
-def test_crashing_workers_mark_their_row_and_the_campaign_carries_on(tmp_path):
+def test_crashing_workers_mark_their_row_and_the_campaign_carries_on(tmp_path, monkeypatch):
+    marker = tmp_path / "ran.log"
+    monkeypatch.setenv("M4_TEST_MARKER", str(marker))
     f = write(tmp_path, "crashy", {"fault.rotor": "[1, 2, 3, 4]", "fault.lost_fraction": "[1.0]"},
               runs=8, worst_metric="score")
     out = tmp_path / "out"
@@ -53,8 +55,12 @@ def test_crashing_workers_mark_their_row_and_the_campaign_carries_on(tmp_path):
     assert f"--seed {worst[0]['seed']}" in worst[0]["replay"]
     assert json.loads((out / "summary.json").read_text())["errors"] == 4
     assert (out / "success_map.png").stat().st_size > 1000 and (out / "campaign.toml").exists()
-    pids = {x["pid"] for x in r if x["pid"]}
-    assert len(pids) >= 2  # really ran on several processes (and replacements)
+    # Which worker takes which run is the scheduler's choice. That every run started once
+    # (a killed run is not retried) and each kill took its own process, needing a
+    # replacement, is not.
+    ran = [line.split() for line in marker.read_text().splitlines()]
+    assert sorted(rotor for rotor, _ in ran) == sorted(["1", "2", "3", "4"] * 2)
+    assert len({pid for rotor, pid in ran if rotor == "3"}) == 2
 
 
 def test_timeout_kills_the_case_not_the_campaign(tmp_path):
