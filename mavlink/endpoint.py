@@ -201,9 +201,11 @@ class MavlinkEndpoint(CommandHandlers, InputHandlers, MissionLogHandlers, ParamH
         self._drain_bus_plans()  # plans published by our own uploads this poll
         self._send_acks(now_us)
         self._send_statustexts()
-        self._send_param_changes(param_due)
         for link_name, addr, pv in self.params_proto.tick():
             self._send(self.links[link_name], self._param_msg(pv), addr)
+        # After this poll's answers: a client whose request is answered here has it done
+        # before the re-send arrives, and hands the re-send to its change subscribers.
+        self._send_param_changes(param_due)
         for ln in self.links.values():
             self._mission_outputs(ln, ln.missions.tick(now_us), now_us)
             for msg in ln.table.due(ctx, on_error=self._stream_error):

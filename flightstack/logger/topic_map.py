@@ -113,6 +113,9 @@ TOPICS: tuple[LoggedTopic, ...] = (
       lambda m, c: (m.timestamp_sample_us, *m.states.tolist(), m.n_states, *m.covariances.tolist())),
     L(t.EstimatorStates, "estimator_baro_bias", "uint64_t timestamp_sample;float bias;float bias_var",
       lambda m, c: (m.timestamp_sample_us, m.baro_offset_m, m.baro_offset_var_m2)),
+    L(t.Wind, "wind",
+      "uint64_t timestamp_sample;float windspeed_north;float windspeed_east;float variance_north;float variance_east",
+      lambda m, c: (m.timestamp_sample_us, m.windspeed_north, m.windspeed_east, m.variance_north, m.variance_east)),
     L(t.EstimatorStates, "estimator_status_flags", "bool cs_in_air;bool cs_vehicle_at_rest",
       lambda m, c: (m.in_air, m.at_rest)),
     # sensors

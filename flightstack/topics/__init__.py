@@ -11,7 +11,7 @@ from here: `from flightstack.topics import VehicleState`.
 """
 from flightstack.topics.sensors import (SensorImu, SensorGps, SensorBaro, SensorMag, JointEncoders,
                                         GroundTruth)
-from flightstack.topics.estimation import (VehicleState, EstimatorStatus, EstimatorStates)
+from flightstack.topics.estimation import (VehicleState, EstimatorStatus, EstimatorStates, Wind)
 from flightstack.topics.control import (ReferenceTrajectory, NmpcPlan, JointCommand, ActuatorMotors,
                                         ControlAllocatorStatus, FailureDetectorStatus,
                                         FlightEnvelope)
@@ -24,7 +24,7 @@ from flightstack.topics.vehicle import (NavState, ArmingState, FailsafeAction, V
 from flightstack.topics.mission import (MissionType, MissionItem, Mission, FailureInjection)
 
 __all__ = ['SensorImu', 'SensorGps', 'SensorBaro', 'SensorMag', 'JointEncoders', 'GroundTruth',
-           'VehicleState', 'EstimatorStatus', 'EstimatorStates', 'ReferenceTrajectory', 'NmpcPlan',
+           'VehicleState', 'EstimatorStatus', 'EstimatorStates', 'Wind', 'ReferenceTrajectory', 'NmpcPlan',
            'JointCommand', 'ActuatorMotors', 'ControlAllocatorStatus', 'FailureDetectorStatus',
            'FlightEnvelope', 'NavState', 'ArmingState', 'FailsafeAction', 'VehicleStatus',
            'VehicleCommand', 'VehicleCommandAck', 'StatusText', 'HomePosition', 'LandedState',

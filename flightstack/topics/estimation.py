@@ -69,3 +69,16 @@ class EstimatorStates:
     in_air: bool = True  # as the land detector last said
     at_rest: bool = False  # landed and still: zero velocity is being fused
     zvu_count: int = 0  # zero-velocity updates fused so far
+
+
+@dataclass(frozen=True)
+class Wind:
+    """The horizontal wind as the failure detector learns it from the drag in its force
+    residual (PX4's `wind`): NED north / east, m/s, and their variances, (m/s)^2."""
+
+    timestamp_us: int
+    timestamp_sample_us: int
+    windspeed_north: float = 0.0
+    windspeed_east: float = 0.0
+    variance_north: float = float("inf")
+    variance_east: float = float("inf")

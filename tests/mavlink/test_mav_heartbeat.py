@@ -126,3 +126,25 @@ def test_prearm_bit_tracks_vehicle_status(harness):
         ss = m
     assert ss.onboard_control_sensors_present & 0x10000000
     assert not ss.onboard_control_sensors_health & 0x10000000
+
+
+def test_wind_cov_carries_the_wind_estimate_at_half_a_hertz(still):
+    """WIND_COV as PX4 streams it to a ground station: 0.5 Hz, north / east, summed variance,
+    at the vehicle's altitude (the stub flies at 491 m)."""
+    from flightstack.topics import Wind
+    h = still
+    c = h.client()
+    got = []
+    h.now_us = -h.STEP_US
+    for i in range(1000):  # 10 s, the detector's 10 Hz wind topic
+        if i % 10 == 0:
+            h.bus.publish(Wind(h.now_us + h.STEP_US, h.now_us, 5.5, -2.0, 0.25, 0.36))
+        h.step()
+        _drain(c, got)
+    for _ in range(20):
+        _drain(c, got)
+    wind = [m for m in got if m.get_type() == "WIND_COV"]
+    assert len(wind) == 5
+    w = wind[-1]
+    assert (w.wind_x, w.wind_y, w.wind_z) == (5.5, -2.0, 0.0)
+    assert abs(w.var_horiz - 0.61) < 1e-6 and abs(w.wind_alt - 491.0) < 1e-3

@@ -71,6 +71,10 @@ def test_param_get_set_and_refusal(fl):
     assert {"SYS_FAILURE_EN", "MIS_TAKEOFF_ALT", "COM_OF_LOSS_T", "MAV_SYS_ID"} <= names
     assert len(names) > 50
     fl.param.set_param_int("SYS_FAILURE_EN", 1)  # the Failure plugin hears the re-send
+    # ... if no other parameter request is in flight when it comes (0.1 s of wall time after
+    # the echo): MAVSDK's queue hands a PARAM_VALUE to the request at its head, not to the
+    # plugin. Two simulated seconds are at least 0.5 s of wall time at the SITL's speed 4.
+    fl.clock.wait_sim(2.0)
 
 
 def test_arm_takeoff_goto_speed_hold(fl):

@@ -20,9 +20,11 @@ from flightstack.lib.failure_detector.attitude_check import AttitudeCheckConfig,
 from flightstack.lib.failure_detector.effectiveness_estimator import EffectivenessEstimator, EstimatorConfig
 from flightstack.lib.failure_detector.isolation import IsolationConfig, IsolationEvent, RotorFailureIsolator
 from flightstack.lib.failure_detector.sudden_loss import SuddenLoss, SuddenLossConfig, SuddenLossDetector
+from flightstack.lib.failure_detector.wind import WindConfig, WindEstimator
 from flightstack.lib.finite import all_finite
 from flightstack.model.m4 import N_ROTORS, M4Model
-from flightstack.topics import FailureDetectorStatus, SensorImu, StatusText, VehicleState
+from flightstack.model.drag import rotor_drag_coeff
+from flightstack.topics import FailureDetectorStatus, SensorImu, StatusText, VehicleState, Wind
 
 
 @dataclass(frozen=True)
@@ -31,6 +33,7 @@ class FailureDetectorConfig:
     isolation: IsolationConfig = field(default_factory=IsolationConfig)
     attitude: AttitudeCheckConfig = field(default_factory=AttitudeCheckConfig)
     sudden: SuddenLossConfig = field(default_factory=SuddenLossConfig)
+    wind: WindConfig = field(default_factory=WindConfig)
     sudden_enabled: bool = True
     sudden_var: float = 0.01  # variance given to a rotor's estimate after a sudden loss
     act_enabled: bool = True  # FD_ACT_EN
@@ -70,6 +73,7 @@ class FailureDetector:
         self.isolator = RotorFailureIsolator(N_ROTORS, config.isolation)
         self.attitude = AttitudeFailureCheck(config.attitude)
         self.sudden = SuddenLossDetector(N_ROTORS, config.sudden)
+        self.wind = WindEstimator(rotor_drag_coeff(model), config.wind)
         self.last_sudden: SuddenLoss | None = None
         self._cmds: deque[tuple[int, np.ndarray]] = deque(maxlen=64)
         self._t_prop_us: int | None = None
@@ -85,6 +89,7 @@ class FailureDetector:
         self.isolator.config = config.isolation
         self.sudden.config = config.sudden
         self.attitude.config = config.attitude
+        self.wind.config = config.wind
         self.config = config
 
     def _command_at(self, t_us: int) -> np.ndarray:
@@ -128,6 +133,23 @@ class FailureDetector:
             self.last_sudden = loss
         return loss
 
+    def _wind_step(self, dt: float, st: VehicleState, v_air_B, eta_before: np.ndarray) -> None:
+        """The wind from this sample's in-plane force residual (not on a sample that declared
+        a sudden loss: its residual is the loss)."""
+        est = self.estimator
+        y, Phi, R = est.raw
+        term = est.posture.at(st.phi, st.psi)
+        T = np.minimum(np.maximum(eta_before, 0.0), 1.0) * est.T_applied
+        self.wind.step(dt, y, Phi, R, eta_before, est.P, st.q_NB, v_air_B, T, term.rotor_n_B)
+
+    def wind_status(self, now_us: int) -> Wind:
+        """The wind as learnt (zero, with infinite variance, while it is not learnt)."""
+        t = self._t_imu_us or now_us
+        if not (self.config.wind.enabled and self.estimator.config.drag):
+            return Wind(now_us, t)
+        w, P = self.wind.w_N, self.wind.P
+        return Wind(now_us, t, float(w[0]), float(w[1]), float(P[0, 0]), float(P[1, 1]))
+
     def step(self, now_us: int, inp: FailureDetectorInputs) -> tuple[FailureDetectorStatus, list[StatusText]]:
         c = self.config
         texts: list[StatusText] = []
@@ -138,6 +160,7 @@ class FailureDetector:
             self.isolator.reset()
             self.attitude.reset()
             self.sudden.reset()
+            self.wind.reset()
             self._t_prop_us = self._t_imu_us = None
         self._was_armed = inp.armed
         for ts, T in inp.motor_commands:
@@ -148,9 +171,9 @@ class FailureDetector:
         st = inp.state
         scale = float(inp.thrust_scale) if math.isfinite(inp.thrust_scale) and 0.0 < inp.thrust_scale <= 1.0 else 1.0
         sudden: list[SuddenLoss] = []
-        v_air_B = None  # still air: the estimated velocity in body axes
+        v_air_B = None  # the estimated velocity in body axes, less the wind as learnt so far
         if self.estimator.config.drag and st is not None and st.velocity_valid and all_finite(st.v_N, st.q_NB):
-            v_air_B = body_velocity(st.q_NB, st.v_N)
+            v_air_B = body_velocity(st.q_NB, self.wind.air_velocity_N(st.v_N) if c.wind.enabled else st.v_N)
         for imu in inp.imu:
             ts = int(imu.timestamp_sample_us)
             if self._t_imu_us is not None and ts <= self._t_imu_us:
@@ -168,6 +191,8 @@ class FailureDetector:
                 loss = self._sudden_step(ts, eta_before)
                 if loss is not None:
                     sudden.append(loss)
+                elif v_air_B is not None and c.wind.enabled and self.estimator.raw is not None:
+                    self._wind_step(dt, st, v_air_B, eta_before)
             else:
                 self.estimator.pause()
                 self.sudden.reset()

@@ -6,6 +6,7 @@ from flightstack.lib.failure_detector.effectiveness_estimator import EstimatorCo
 from flightstack.lib.failure_detector.failure_detector import FailureDetectorConfig
 from flightstack.lib.failure_detector.isolation import IsolationConfig
 from flightstack.lib.failure_detector.sudden_loss import SuddenLossConfig
+from flightstack.lib.failure_detector.wind import WindConfig
 from flightstack.params import ParamStore
 
 
@@ -20,7 +21,9 @@ def failure_detector_config(p: ParamStore) -> FailureDetectorConfig:
                           clear_s=float(g("M4_FD_CLR_T")), confidence_k=float(g("M4_FD_FLAG_K")))
     att = AttitudeCheckConfig(float(g("FD_FAIL_R")), float(g("FD_FAIL_P")),
                               float(g("FD_FAIL_R_TTRI")), float(g("FD_FAIL_P_TTRI")))
-    return FailureDetectorConfig(est, iso, att, sudden, act_enabled=bool(g("FD_ACT_EN")),
+    wind = WindConfig(enabled=bool(g("M4_FD_WIND_EN")), q_m_s_per_sqrt_s=float(g("M4_FD_WIND_Q")),
+                      sigma_force_N=float(g("M4_FD_WIND_SIG")))
+    return FailureDetectorConfig(est, iso, att, sudden, wind=wind, act_enabled=bool(g("FD_ACT_EN")),
                                  min_thrust_to_weight=float(g("M4_FD_MIN_TW")),
                                  min_judged_thrust_N=float(g("M4_FD_OBS_T")),
                                  sudden_enabled=bool(g("M4_FD_SUD_EN")))

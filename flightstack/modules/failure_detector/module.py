@@ -9,7 +9,7 @@ from flightstack.modules.failure_detector.config import failure_detector_config
 from flightstack.params import ParamStore
 from flightstack.topics import (ActuatorMotors, ArmingState, BatteryStatus, FailureDetectorStatus, HomePosition,
                                 NavigatorStatus, SensorImu, StatusText, VehicleLandDetected, VehicleState,
-                                VehicleStatus)
+                                VehicleStatus, Wind)
 
 GROUND_CLEARANCE_M = 1.0  # below this height in a landing, contact forces may begin
 
@@ -19,7 +19,8 @@ class FailureDetectorModule:
     rate_hz = 250.0
     reads = (SensorImu, ActuatorMotors, VehicleStatus, VehicleLandDetected, NavigatorStatus, VehicleState,
              HomePosition, BatteryStatus)
-    writes = (FailureDetectorStatus, StatusText)
+    writes = (FailureDetectorStatus, Wind, StatusText)
+    wind_period_us = 100_000  # PX4 publishes its wind estimate at the estimator's rate; 10 Hz is enough here
 
     def __init__(self, bus: Bus, params: ParamStore, model: M4Model, **opts):
         self.bus, self.params, self.model = bus, params, model
@@ -27,6 +28,7 @@ class FailureDetectorModule:
         self._generation = params.generation
         self._imu = bus.subscribe(SensorImu, maxlen=32)
         self._motors = bus.subscribe(ActuatorMotors, maxlen=32)
+        self._next_wind_us = 0
 
     def update_params(self) -> None:
         if self.params.generation != self._generation:
@@ -53,5 +55,8 @@ class FailureDetectorModule:
             landed=bool(near_ground), thrust_scale=battery_share(self.params, b.latest(BatteryStatus)))
         status, texts = self.core.step(now_us, inp)
         b.publish(status)
+        if now_us >= self._next_wind_us:
+            self._next_wind_us = now_us + self.wind_period_us
+            b.publish(self.core.wind_status(now_us))
         for t in texts:
             b.publish(t)

@@ -173,7 +173,7 @@ def test_every_mapped_topic_packs(tmp_path):
         _truth(ts), t.SensorImu(ts, ts, z3, z3), t.SensorGps(ts, ts, 47.39, 8.54, 488.0, z3),
         t.SensorBaro(ts, ts, 488.0), t.SensorMag(ts, ts, np.array([0.2, 0.0, 0.4])),
         t.JointEncoders(ts, ts, z4, z4, z4, z4), t.VehicleState(ts, ts, z3, z3, Q, z3), t.EstimatorStatus(ts),
-        t.EstimatorStates(ts, ts),
+        t.EstimatorStates(ts, ts), t.Wind(ts, ts, 3.0, -1.0, 0.2, 0.3),
         t.ReferenceTrajectory(ts, np.array([ts]), np.zeros((1, 3)), np.zeros((1, 3)), np.array([np.nan])),
         t.NmpcPlan(ts, ts, z4, z4, z4), t.JointCommand(ts, z4, z4), t.ActuatorMotors(ts, z4, z4),
         t.ControlAllocatorStatus(ts), t.FailureDetectorStatus(ts), t.VehicleStatus(ts),
