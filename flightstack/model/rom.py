@@ -23,13 +23,14 @@ mass and inertia match the pybullet plant's at every posture.
 State  x = [p_N(3), euler(3) roll/pitch/yaw ZYX, phi(4), psi(4), v_N(3), w_B(3),
             phi_dot(4), psi_dot(4)]                                  (28; 20 when sagittal)
 Input  u = [T(4), phi_acc(4), psi_acc(4)]                            (12;  8 when sagittal)
-Param  p = [eta(4) thrust effectiveness, F_dist_N(3) force, tau_dist_B(3) moment]  (10)
+Param  p = [eta(4) thrust effectiveness, F_dist_N(3) force, tau_dist_B(3) moment,
+          wind_N(2) north, east]  (12)
 
 In "sagittal" articulation psi is held at 0 and its states and inputs are dropped.
 
 With `drag`, the body and rotor drag of flightstack.model.drag (the plant's own formulas and
-AERO coefficients) act in still air on the ROM's velocity: body drag at O, each rotor's at its
-hub, scaled by sqrt(eta T) (softened by DRAG_SQRT_EPS_N so its derivative stays finite at T = 0).
+AERO coefficients) act on the ROM's velocity relative to the air (the wind parameter, zero for
+still air): body drag at O, each rotor's at its hub, scaled by sqrt(eta T) (softened by DRAG_SQRT_EPS_N so its derivative stays finite at T = 0).
 """
 from __future__ import annotations
 
@@ -43,7 +44,7 @@ from flightstack.model.drag import body_drag, rotor_drag, rotor_drag_coeff
 from flightstack.model.m4 import FAULT_TOLERANT, N_ROTORS, SPIN, M4Model, rotor_geometry
 
 ARTICULATIONS = ("full", "sagittal")
-N_PARAM = 10  # eta(4), F_dist_N(3), tau_dist_B(3)
+N_PARAM = 12  # eta(4), F_dist_N(3), tau_dist_B(3), wind_N(2)
 DRAG_SQRT_EPS_N = 0.01  # sqrt(T + eps): 0.03 % off at hover, a finite slope at T = 0
 
 
@@ -161,7 +162,7 @@ class Rom:
         T = u[L.T]
         R = euler_to_dcm(eul)
         g_B = R.T @ ca.vertcat(0, 0, md.g)
-        v_B = R.T @ v  # air-relative in still air
+        v_B = R.T @ (v - ca.vertcat(p[10], p[11], 0))  # air-relative, the wind horizontal
         c_rotor = rotor_drag_coeff(md)
 
         # Each leg carries point masses on its own line r(s) = h + s d(phi) (hip h, unit leg

@@ -13,8 +13,8 @@ the effectiveness eta of the four rotors:
     y = [tau_c; F] - D = B_c(phi, psi) diag(T_applied) eta
 
 with D the drag wrench the model predicts (flightstack.model.drag: body drag and each rotor's
-drag, at the estimated velocity in still air; the stack has no wind estimate), so flight at
-speed does not read as lost thrust, and
+drag, at the estimated air-relative velocity, the wind as the detector learns it in wind.py),
+so flight at speed or in wind does not read as lost thrust, and
 with T_applied the commands through the rotors' first-order lag. y and the regressor go
 through the same low-pass filter (it removes the differentiated gyro noise, not the
 relation), then a Kalman filter with random-walk states tracks eta (RLS with forgetting by
@@ -58,8 +58,8 @@ class EstimatorConfig:
     gyro_noise_rad_s: float = 0.003
     accel_noise_m_s2: float = 0.03
     raw_noise_scale: float = 2.0
-    # Drag (flightstack.model.drag, AERO) taken out of the residual, from the estimated
-    # velocity in still air: without it, drag at speed reads as lost thrust (M4_FD_DRAG_EN).
+    # Drag (flightstack.model.drag, AERO) taken out of the residual, at the estimated
+    # air-relative velocity: without it, drag at speed reads as lost thrust (M4_FD_DRAG_EN).
     drag: bool = True
 
 

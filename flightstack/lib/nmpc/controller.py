@@ -164,12 +164,14 @@ class NmpcController:
     # ---- the tick ------------------------------------------------------------------------
     def step(self, now_us: int, state: VehicleState | None, reference: ReferenceTrajectory | None,
              effectiveness: np.ndarray | None = None, armed: bool = True,
-             applied_T: np.ndarray | None = None, landed: bool = False, thrust_scale: float = 1.0) -> NmpcPlan:
+             applied_T: np.ndarray | None = None, landed: bool = False, thrust_scale: float = 1.0,
+             wind_N: tuple[float, float] | None = None) -> NmpcPlan:
         """applied_T: the thrust the NMPC should believe was delivered since the last tick
         (the allocation's, ControlAllocatorStatus.thrust_delivered_N), for the disturbance
         observer; default the plan's own. landed: ground contact, where the observer would integrate the ground's
         reaction as a disturbance: it is reset instead. thrust_scale: each rotor's reachable share of its
-        rated thrust at the measured battery voltage."""
+        rated thrust at the measured battery voltage. wind_N: the horizontal wind (north, east)
+        the ROM's drag acts in; None for still air."""
         sample_us = state.timestamp_sample_us if state is not None else now_us
         if not armed:
             self.reset()
@@ -207,9 +209,9 @@ class NmpcController:
             if applied_T is not None and np.all(np.isfinite(applied_T)):
                 self.observer.override_thrust(np.asarray(applied_T, dtype=float))
             F, tau = self.observer.update(now_us, x0)
-            P = self.ocp.params(F, tau)
+            P = self.ocp.params(F, tau, wind_N)
         else:
-            P = self.ocp.params()
+            P = self.ocp.params(wind_N=wind_N)
         elapsed = 0.0 if self._prev_t_us is None else (now_us - self._prev_t_us) * 1e-6
         t0 = time.perf_counter()
         res = self.solver.solve(x0, Xref, Uref, Qw, lbu, ubu, P, elapsed)

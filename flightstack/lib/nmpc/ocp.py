@@ -144,14 +144,17 @@ class Ocp:
             lb[L.psi_acc], ub[L.psi_acc] = -a, a
         return lb, ub
 
-    def params(self, dist_F_N=None, dist_tau_B=None) -> np.ndarray:
-        """ROM parameters: thrust effectiveness 1 (the plan is delivered thrust), disturbance."""
+    def params(self, dist_F_N=None, dist_tau_B=None, wind_N=None) -> np.ndarray:
+        """ROM parameters: thrust effectiveness 1 (the plan is delivered thrust), disturbance,
+        the horizontal wind its drag acts in (north, east)."""
         p = np.zeros(self.np)
         p[0:4] = 1.0
         if dist_F_N is not None:
             p[4:7] = dist_F_N
         if dist_tau_B is not None:
             p[7:10] = dist_tau_B
+        if wind_N is not None:
+            p[10:12] = wind_N
         return p
 
     def reference(self, x0: np.ndarray, href: HorizonReference, ubu: np.ndarray):

@@ -22,7 +22,7 @@ PARAMS = [
     Param("M4_FD_SIG_F", FLOAT, 0.5, 1e-3, 100.0, "N", "FDI force measurement std (filtered)"),
     Param("M4_FD_MIN_TW", FLOAT, 0.3, 0.0, 2.0, "", "Total thrust / weight below which the FDI does not learn"),
     Param("M4_FD_DRAG_EN", INT32, 1, 0, 1, "",
-          "Take the modelled drag (body + rotor, still air, estimated velocity) out of the residual"),
+          "Take the modelled drag (body + rotor, at the estimated air-relative velocity) out of the residual"),
     Param("M4_FD_WIND_EN", INT32, 1, 0, 1, "",
           "Learn the horizontal wind from the in-plane drag (with M4_FD_DRAG_EN): the drag model then acts on the air-relative velocity"),
     Param("M4_FD_WIND_Q", FLOAT, 1.0, 0.0, 20.0, "m/s/sqrt(s)", "Wind random-walk std per sqrt(s) (gusts)"),

@@ -22,13 +22,14 @@ from flightstack.modules.envelope.config import battery_share
 from flightstack.modules.nmpc.config import nmpc_config
 from flightstack.params import ParamStore
 from flightstack.topics import (ArmingState, BatteryStatus, ControlAllocatorStatus, FailureDetectorStatus,
-                                NmpcPlan, ReferenceTrajectory, VehicleLandDetected, VehicleState, VehicleStatus)
+                                NmpcPlan, ReferenceTrajectory, VehicleLandDetected, VehicleState, VehicleStatus,
+                                Wind)
 
 class NmpcModule:
     name = "nmpc"
     rate_hz = 100.0
     reads = (VehicleState, ReferenceTrajectory, FailureDetectorStatus, VehicleStatus, ControlAllocatorStatus,
-             VehicleLandDetected, BatteryStatus)
+             VehicleLandDetected, BatteryStatus, Wind)
     writes = (NmpcPlan,)
 
     def __init__(self, bus: Bus, params: ParamStore, model: M4Model, **opts):
@@ -51,11 +52,21 @@ class NmpcModule:
         self._generation = self.params.generation
         cfg = nmpc_config(self.params, self.articulation)
         self._tilt_flt = math.radians(float(self.params.get("M4_NMPC_TILT_FLT")))
+        self._wind_en = bool(self.params.get("M4_NMPC_WIND")) and cfg.rom_drag
         if self.controller is not None and self.controller.cfg == cfg:
             return
         # A new configuration builds a new OCP (compiled code is cached on disk by its hash);
         # the thrust limits come from the profile (cfg.limits), the physics from the model.
         self.controller = NmpcController(self.model, cfg, solver=self.solver, backend=self.backend)
+
+    def _wind(self, w: Wind | None) -> tuple[float, float] | None:
+        """The detector's wind for the ROM's drag, once it is learnt (finite, variance known)."""
+        if not self._wind_en or w is None:
+            return None
+        n, e = w.windspeed_north, w.windspeed_east
+        if not (math.isfinite(n) and math.isfinite(e) and math.isfinite(w.variance_north)):
+            return None
+        return n, e
 
     def update(self, now_us: int) -> None:
         self.update_params()
@@ -76,6 +87,6 @@ class NmpcModule:
         self.controller.set_tilt_max(self._tilt_flt if degraded else None)
         plan = self.controller.step(now_us, b.latest(VehicleState), b.latest(ReferenceTrajectory),
                                     fd.effectiveness if fd is not None else None, armed, applied, landed,
-                                    thrust_scale=share)
+                                    thrust_scale=share, wind_N=self._wind(b.latest(Wind)))
         self.last_plan = plan
         b.publish(plan)

@@ -14,7 +14,9 @@ PARAMS = [
     Param("M4_NMPC_W_YAW", FLOAT, 1.0, 0.0, 100.0, "",
           "Multiplier on yaw and yaw-rate weights (full articulation; sagittal-only leaves yaw free)"),
     Param("M4_NMPC_DRAG", INT32, 1, 0, 1, "",
-          "The ROM predicts body and rotor drag (still air, the model's AERO coefficients)"),
+          "The ROM predicts body and rotor drag (the model's AERO coefficients)"),
+    Param("M4_NMPC_WIND", INT32, 1, 0, 1, "",
+          "The ROM's drag acts in the wind the failure detector learns (with M4_NMPC_DRAG; 0: still air)"),
     Param("M4_NMPC_TILT_MAX", FLOAT, 8.0, 2.0, 90.0, "deg",
           "Soft roll/pitch bound of the fault-tolerant profile's plan (the agile profile keeps its "
           "own). Low on purpose: the plan rights the body from the first tick after a loss at "

@@ -96,3 +96,23 @@ def test_rom_posture_moves_centre_of_mass():
     xd = np.asarray(rom.f(x, u, rom.default_params())).ravel()
     assert xd[rom.L.w][1] > 0.5  # rad/s^2, nose up
     assert xd[rom.L.v][0] < -0.5  # m/s^2, backward
+
+
+def test_rom_drag_acts_on_the_velocity_relative_to_the_wind():
+    """Hovering in a 5 m/s north / 2 m/s west wind is, to the drag, flying 5 m/s south and
+    2 m/s east in still air: the same accelerations, to the last bit of arithmetic."""
+    rom = Rom(NOMINAL, "full", drag=True)
+    L, u = rom.L, rom.hover_input()
+    x_still, x_wind = np.zeros(rom.nx), np.zeros(rom.nx)
+    x_still[L.v] = (-5.0, 2.0, 0.0)
+    p_wind = rom.default_params()
+    p_wind[10:12] = (5.0, -2.0)
+    a_still = np.asarray(rom.f(x_still, u, rom.default_params())).ravel()
+    a_wind = np.asarray(rom.f(x_wind, u, p_wind)).ravel()
+    assert np.allclose(a_wind[L.v], a_still[L.v], rtol=0, atol=1e-12)
+    assert np.allclose(a_wind[L.w], a_still[L.w], rtol=0, atol=1e-12)
+    assert np.abs(a_wind[L.v][:2]).max() > 0.1  # a real force: the wind pushes the vehicle
+    assert a_wind[L.v][0] > 0 and a_wind[L.v][1] < 0  # downwind: north and west
+    # Without drag the wind parameter changes nothing.
+    still = Rom(NOMINAL, "full")
+    assert np.array_equal(np.asarray(still.f(x_wind, u, p_wind)), np.asarray(still.f(x_wind, u, still.default_params())))

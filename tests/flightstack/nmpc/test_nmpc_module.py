@@ -148,3 +148,30 @@ def test_a_flagged_rotor_bounds_the_plans_tilt_until_it_clears():
         mod.update(t_us)
         assert mod.controller.tilt_max_rad == pytest.approx(want)
         assert mod.controller.solver.qp.uc[:, 1] == pytest.approx(want)  # pitch, every node
+
+
+def test_the_detectors_wind_reaches_the_roms_drag_once_learnt():
+    """M4_NMPC_DRAG and M4_NMPC_WIND: the Wind topic becomes the ROM's wind parameter (one
+    parameter vector for the horizon); a wind of unknown variance (not learnt) or M4_NMPC_WIND 0 leaves still air."""
+    from flightstack.topics import Wind
+    params = ParamStore.default()
+    params.set("M4_NMPC_DRAG", 1)
+    bus = Bus()
+    mod = NmpcModule(bus, params, NOMINAL)
+    seen = []
+    solve = mod.controller.solver.solve
+
+    def spy(x0, Xref, Uref, Qw, lbu, ubu, P, elapsed):
+        seen.append(np.array(P[10:12]))
+        return solve(x0, Xref, Uref, Qw, lbu, ubu, P, elapsed)
+    mod.controller.solver.solve = spy
+    bus.publish(VehicleStatus(0, arming_state=ArmingState.ARMED))
+    bus.publish(ReferenceTrajectory(0, np.array([0]), np.array([[0.0, 0.0, -5.0]]), np.zeros((1, 3)), np.zeros(1)))
+    cases = [(Wind(0, 0), 0, (0.0, 0.0)), (Wind(10_000, 0, 4.0, -1.5, 0.3, 0.3), 1, (4.0, -1.5)),
+             (Wind(20_000, 0, 4.0, -1.5, 0.3, 0.3), 0, (0.0, 0.0))]
+    for w, en, want in cases:
+        params.set("M4_NMPC_WIND", en)
+        bus.publish(w)
+        bus.publish(vstate(w.timestamp_us))
+        mod.update(w.timestamp_us)
+        assert np.all(seen[-1] == want)
