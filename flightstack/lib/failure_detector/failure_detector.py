@@ -36,6 +36,10 @@ class FailureDetectorConfig:
     wind: WindConfig = field(default_factory=WindConfig)
     sudden_enabled: bool = True
     sudden_var: float = 0.01  # variance given to a rotor's estimate after a sudden loss
+    # A sudden loss at least this large (eta) is flagged at once; a smaller one moves the
+    # estimate at once but is flagged by the slow path's own test, which first undoes a step
+    # the fast path gave to the wrong rotor (gusts can make a neighbour's column fit better).
+    sudden_flag_min: float = 0.5
     act_enabled: bool = True  # FD_ACT_EN
     min_thrust_to_weight: float = 0.3
     min_judged_thrust_N: float = 2.0  # a rotor asked for less is not judged by the slow path
@@ -201,7 +205,8 @@ class FailureDetector:
         eta_l = [min(max(e, 0.0), 1.0) for e in self.estimator.eta.tolist()]
         eta = np.array(eta_l)
         for loss in sudden:
-            self.isolator.flag(loss.rotor, now_us)
+            if loss.loss >= c.sudden_flag_min:
+                self.isolator.flag(loss.rotor, now_us)
         std = [math.sqrt(max(v, 0.0)) for v in self.estimator.P.diagonal().tolist()]
         observable = [T >= c.min_judged_thrust_N for T in self.estimator.T_applied.tolist()]
         events: list[IsolationEvent] = self.isolator.step(now_us, eta_l, enabled=self.learning and c.act_enabled,

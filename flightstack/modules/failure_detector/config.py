@@ -26,4 +26,5 @@ def failure_detector_config(p: ParamStore) -> FailureDetectorConfig:
     return FailureDetectorConfig(est, iso, att, sudden, wind=wind, act_enabled=bool(g("FD_ACT_EN")),
                                  min_thrust_to_weight=float(g("M4_FD_MIN_TW")),
                                  min_judged_thrust_N=float(g("M4_FD_OBS_T")),
-                                 sudden_enabled=bool(g("M4_FD_SUD_EN")))
+                                 sudden_enabled=bool(g("M4_FD_SUD_EN")),
+                                 sudden_flag_min=float(g("M4_FD_SUD_FLAG")))

@@ -31,6 +31,8 @@ PARAMS = [
           "Sudden-loss test on the unfiltered residual (flags a dying rotor within milliseconds)"),
     Param("M4_FD_SUD_G", FLOAT, 150.0, 10.0, 1e5, "",
           "Sudden-loss test: log-likelihood ratio needed to declare a loss"),
+    Param("M4_FD_SUD_FLAG", FLOAT, 0.5, 0.05, 1.0, "",
+          "Sudden-loss test: a loss at least this large is flagged at once; a smaller one only moves the estimate"),
     Param("M4_FD_SUD_MIN", FLOAT, 0.25, 0.05, 1.0, "", "Sudden-loss test: smallest loss it declares (fraction)"),
     Param("M4_FD_RAW_NSE", FLOAT, 2.0, 0.5, 20.0, "",
           "Sudden-loss test: IMU noise (EKF2_GYR_NOISE, EKF2_ACC_NOISE) inflation for the raw samples"),

@@ -208,6 +208,13 @@ def test_sudden_partial_loss_is_flagged_within_0_3_s_and_estimated_within_0_05(r
     assert t_flag is not None and t_flag - 1.0 <= 0.3
     assert all(s.motor_failure_mask in (0, 1 << rotor) for s in rig.fd_log)
     assert abs(rig.fd_at(2.0).effectiveness[rotor] - (1.0 - lost)) < 0.05
+    # The fast path moves the estimate within milliseconds either way; only a loss of at least
+    # M4_FD_SUD_FLAG (0.5) is flagged at once, a smaller one after the slow path's 0.1 s test.
+    assert rig.fd_at(1.05).effectiveness[rotor] < 1.0 - 0.8 * lost
+    if lost < 0.5:
+        assert t_flag - 1.0 >= 0.1
+    else:
+        assert t_flag - 1.0 <= 0.05
 
 
 def test_injection_goes_through_the_commander_and_is_gated_by_sys_failure_en():
