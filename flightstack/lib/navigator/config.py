@@ -47,9 +47,12 @@ class NavigatorParams:
             return self
         lim = self.limits
         acc = max(env.acc_hor_max_m_s2, 0.3)
+        up = max(0.5 * G * env.margin, 0.3)  # upward acceleration the thrust margin leaves
+        # A descent ends in an upward acceleration too: its profile's one vertical acceleration
+        # (speeding up, then braking) must fit the margin, or the stop takes the yaw authority.
         lim = replace(lim, speed_max=max(env.speed_max_m_s, 0.5), acc_hor=min(lim.acc_hor, acc),
                       acc_lat=min(lim.acc_lat, acc), v_up=min(lim.v_up, max(env.climb_max_m_s, 0.3)),
-                      acc_up=min(lim.acc_up, max(0.5 * G * env.margin, 0.3)))
+                      acc_up=min(lim.acc_up, up), acc_down=min(lim.acc_down, up))
         return replace(self, limits=lim, rtl_climb=env.climb_max_m_s > 0.05)
 
 

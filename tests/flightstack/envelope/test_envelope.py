@@ -121,3 +121,24 @@ def test_a_loss_in_cruise_slows_the_mission_to_the_envelope():
     assert np.linalg.norm(sim.vehicle.v[:2]) <= 3.05  # slowed to what is flyable, still going
     assert sim.vehicle.v[0] > 2.5
     assert sim.bus.latest(NavigatorStatus) is not None
+
+
+def test_a_descent_after_a_loss_brakes_within_the_thrust_margin():
+    """A descent ends in an upward acceleration: with 5 % margin (0.25 m/s^2 of it, floored at
+    0.3) the stop at the bottom is as gentle as that, where the healthy vehicle brakes at
+    MPC_ACC_DOWN_MAX's pace."""
+    braking = {}
+    for degraded in (False, True):
+        sim = Sim({"MPC_Z_V_AUTO_DN": 1.5})
+        items = (item_at(0, 0, 0, 15, mav.NAV_TAKEOFF), item_at(1, 0, 0, 15), item_at(2, 0, 0, 2))
+        fly(sim, items, 60, until=lambda s: 1 in s.reached)
+        if degraded:
+            sim.bus.publish(_degraded(sim.now_us, climb=0.0))
+        vz = []
+        sim.run(60, until=lambda s: vz.append(s.vehicle.v[2]) or 2 in s.reached)
+        vz = np.array(vz)
+        assert vz.max() > 1.4  # it really descended at the configured 1.5 m/s
+        dvz = np.diff(vz) / 0.01
+        braking[degraded] = float(-dvz[np.argmax(vz):].min())
+    assert braking[True] <= 0.3 + 0.05, braking
+    assert braking[False] > 0.9, braking
