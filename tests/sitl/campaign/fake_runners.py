@@ -12,12 +12,12 @@ def quick(overrides, seed):
 
 
 def crashy(overrides, seed):
-    """Rotor 2 raises, rotor 3 kills its worker; each run logs "<rotor> <pid>" to
-    $M4_TEST_MARKER first, so a test sees which process ran it, the killed ones included."""
+    """Rotor 2 raises, rotor 3 kills its worker; each run first logs "<seed> <rotor> <pid>" to
+    crashy.log in $M4_TEST_RUN_LOG_DIR (conftest.py), so a test sees which process ran it, the
+    killed ones included."""
     rotor = overrides.get("fault.rotor")
-    if "M4_TEST_MARKER" in os.environ:
-        with open(os.environ["M4_TEST_MARKER"], "a") as f:
-            f.write(f"{rotor} {os.getpid()}\n")
+    with open(os.path.join(os.environ["M4_TEST_RUN_LOG_DIR"], "crashy.log"), "a") as f:
+        f.write(f"{seed} {rotor} {os.getpid()}\n")
     if rotor == 2:
         raise RuntimeError(f"boom in rotor {rotor}")
     if rotor == 3:

@@ -30,9 +30,7 @@ def rows(out):
         return list(csv.DictReader(f))
 
 
-def test_crashing_workers_mark_their_row_and_the_campaign_carries_on(tmp_path, monkeypatch):
-    marker = tmp_path / "ran.log"
-    monkeypatch.setenv("M4_TEST_MARKER", str(marker))
+def test_crashing_workers_mark_their_row_and_the_campaign_carries_on(tmp_path):
     f = write(tmp_path, "crashy", {"fault.rotor": "[1, 2, 3, 4]", "fault.lost_fraction": "[1.0]"},
               runs=8, worst_metric="score")
     out = tmp_path / "out"
@@ -58,7 +56,9 @@ def test_crashing_workers_mark_their_row_and_the_campaign_carries_on(tmp_path, m
     # Which worker takes which run is the scheduler's choice. That every run started once
     # (a killed run is not retried) and each kill took its own process, needing a
     # replacement, is not.
-    ran = [line.split() for line in marker.read_text().splitlines()]
+    seeds = {x["seed"] for x in r}
+    log = Path(os.environ["M4_TEST_RUN_LOG_DIR"]) / "crashy.log"
+    ran = [line.split()[1:] for line in log.read_text().splitlines() if line.split()[0] in seeds]
     assert sorted(rotor for rotor, _ in ran) == sorted(["1", "2", "3", "4"] * 2)
     assert len({pid for rotor, pid in ran if rotor == "3"}) == 2
 
