@@ -321,13 +321,29 @@ def glr_best(A, Bw, NIS, count, loss_min, explain_max_per_dof, held):
 
 
 @njit(cache=True)
-def wind_update(dt, r, R_r, q_NB, v_air_B, T, n_B, cda, rho, c_rotor, q_walk, w_max, w, P):
+def wind_update(dt, y_raw, Phi_raw, R_raw, eta, P_eta, sigma_F, q_NB, v_air_B, T, n_B, cda, rho, c_rotor,
+                q_walk, w_max, w, P):
     """One Kalman update of the horizontal wind w (north, east; m/s) and its covariance P (2x2),
-    in place, from the body x/y force residual r (2, N) with covariance R_r (2x2). The residual
-    is the measured force minus the thrust and the drag modelled at the air-relative velocity
-    v_air_B = R_BN (v_N - w): r ~ J R_BN (w_hat - w), J = dF_drag/dv_air (body drag
-    -rho CdA_a |v_a| per axis, each rotor -c sqrt(T_i) (I - n n')). Returns the normalised
-    innovation squared (NaN when S is singular)."""
+    in place, from the body x/y rows of the detector's raw force residual: r = y - Phi eta, with
+    covariance R_raw + Phi P_eta Phi' + sigma_F^2 I (the effectiveness estimate's uncertainty
+    through each rotor's in-plane thrust, and the model's). y is the measured force minus the
+    thrust and the drag modelled at the air-relative velocity v_air_B = R_BN (v_N - w):
+    r ~ J R_BN (w_hat - w), J = dF_drag/dv_air (body drag -rho CdA_a |v_a| per axis, each rotor
+    -c sqrt(T_i) (I - n n')). Returns the normalised innovation squared (NaN when S is singular)."""
+    r = np.empty(2)
+    R_r = np.empty((2, 2))
+    for a in range(2):
+        s = y_raw[3 + a]
+        for i in range(4):
+            s -= Phi_raw[3 + a, i] * eta[i]
+        r[a] = s
+        for b in range(2):
+            s = R_raw[3 + a, 3 + b]
+            for i in range(4):
+                for j in range(4):
+                    s += Phi_raw[3 + a, i] * P_eta[i, j] * Phi_raw[3 + b, j]
+            R_r[a, b] = s
+        R_r[a, a] += sigma_F * sigma_F
     qw, qx, qy, qz = q_NB[0], q_NB[1], q_NB[2], q_NB[3]
     R = np.empty((3, 3))  # R_NB
     R[0, 0], R[0, 1], R[0, 2] = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)

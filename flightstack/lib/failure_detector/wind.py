@@ -39,8 +39,6 @@ class WindEstimator:
         self._c_rotor = float(c_rotor)
         self._cda = np.asarray(coeffs.body_cda_m2, dtype=float)
         self._rho = float(coeffs.air_density_kg_m3)
-        self._r = np.zeros(2)
-        self._R = np.zeros((2, 2))
         self.nis = 0.0
         self.reset()
 
@@ -58,15 +56,8 @@ class WindEstimator:
         """One sample: y_raw / Phi_raw / R_raw the detector's raw residual terms (moment; force,
         drag at v_air_B taken out), eta / P_eta its effectiveness estimate before the sample."""
         c = self.config
-        Fxy, Pxy = y_raw[3:5], Phi_raw[3:5]
-        r = self._r
-        np.subtract(Fxy, Pxy @ eta, out=r)
-        R = self._R
-        np.add(R_raw[3:5, 3:5], Pxy @ P_eta @ Pxy.T, out=R)
-        R[0, 0] += c.sigma_force_N ** 2
-        R[1, 1] += c.sigma_force_N ** 2
-        nis = kernels.wind_update(dt_s, r, R, np.asarray(q_NB, dtype=float), np.asarray(v_air_B, dtype=float),
-                                  T_believed, n_B, self._cda, self._rho, self._c_rotor, c.q_m_s_per_sqrt_s,
-                                  c.max_m_s, self.w_N, self.P)
+        nis = kernels.wind_update(dt_s, y_raw, Phi_raw, R_raw, eta, P_eta, c.sigma_force_N,
+                                  np.asarray(q_NB, dtype=float), np.asarray(v_air_B, dtype=float), T_believed, n_B,
+                                  self._cda, self._rho, self._c_rotor, c.q_m_s_per_sqrt_s, c.max_m_s, self.w_N, self.P)
         if nis == nis:
             self.nis = nis
