@@ -344,6 +344,8 @@ def wind_update(dt, y_raw, Phi_raw, R_raw, eta, P_eta, sigma_F, q_NB, v_air_B, T
                     s += Phi_raw[3 + a, i] * P_eta[i, j] * Phi_raw[3 + b, j]
             R_r[a, b] = s
         R_r[a, a] += sigma_F * sigma_F
+    if not (math.isfinite(r[0]) and math.isfinite(r[1])):
+        return math.nan  # a broken sample teaches nothing (and must not poison the estimate)
     qw, qx, qy, qz = q_NB[0], q_NB[1], q_NB[2], q_NB[3]
     R = np.empty((3, 3))  # R_NB
     R[0, 0], R[0, 1], R[0, 2] = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)

@@ -71,3 +71,19 @@ def test_disabled_it_reports_no_knowledge():
     _, trace = _hover((6.0, 0.0, 0.0), seconds=1.0, wind_en=0)
     w = trace[-1][1]
     assert (w.windspeed_north, w.windspeed_east) == (0.0, 0.0) and math.isinf(w.variance_north)
+
+
+def test_a_broken_sample_leaves_the_wind_as_it_was():
+    from flightstack.lib.failure_detector.wind import WindEstimator
+    from flightstack.model.drag import rotor_drag_coeff
+    est = WindEstimator(rotor_drag_coeff(NOMINAL))
+    y = np.zeros(6)
+    y[3] = math.nan
+    before = (est.w_N.copy(), est.P.copy())
+    est.step(0.004, y, np.zeros((6, 4)), np.eye(6), np.ones(4), np.eye(4) * 0.01, np.array([1.0, 0, 0, 0]),
+             [1.0, 0.0, 0.0], np.full(4, 14.0), np.tile([0.0, 0.0, -1.0], (4, 1)))
+    assert np.array_equal(est.w_N, before[0]) and np.array_equal(est.P, before[1])
+    y[3] = 0.5  # a finite one moves it
+    est.step(0.004, y, np.zeros((6, 4)), np.eye(6), np.ones(4), np.eye(4) * 0.01, np.array([1.0, 0, 0, 0]),
+             [1.0, 0.0, 0.0], np.full(4, 14.0), np.tile([0.0, 0.0, -1.0], (4, 1)))
+    assert np.all(np.isfinite(est.w_N)) and not np.array_equal(est.w_N, before[0])
