@@ -38,9 +38,40 @@ class LinkConfig:
 PORT_OFFSET_ENV = "M4_MAVLINK_PORT_OFFSET"
 
 
+_CLAIMED: dict[int, object] = {}  # offset -> its lock file, held open for this process's life
+# A forked child (campaign workers) claims its own: its parent's claims stay the parent's.
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_CLAIMED.clear)
+
+
+def _claim_offset(off: int) -> bool:
+    """Whether this process may use offset `off`: an exclusive flock no other process holds.
+    A SITL binds its ports only after its start-up, so a bind check alone lets two processes
+    (test workers, campaigns) pick the same block; the lock closes that gap, and the kernel
+    drops it when the process exits, however it exits."""
+    if off in _CLAIMED:
+        return True
+    try:
+        import fcntl
+        import tempfile
+        d = os.path.join(tempfile.gettempdir(), "m4-port-offsets")
+        os.makedirs(d, exist_ok=True)
+        f = open(os.path.join(d, f"{off}.lock"), "a")
+    except (ImportError, OSError):
+        return True  # no flock here (or no writable temp dir): the bind check alone decides
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.close()
+        return False
+    _CLAIMED[off] = f
+    return True
+
+
 def free_port_offset(first: int = 1000, step: int = 100, tries: int = 30, salt: int = 0) -> int:
-    """A $M4_MAVLINK_PORT_OFFSET whose SITL ports (and a GCS's listeners) are all free now,
-    for running several SITLs side by side (tests, campaigns)."""
+    """A $M4_MAVLINK_PORT_OFFSET whose SITL ports (and a GCS's listeners) are all free now and
+    claimed by no other process, for running several SITLs side by side (tests, campaigns).
+    Within one process the bind check alone decides, so an offset is used again once free."""
     import socket as _socket
     for k in range(tries):
         off = first + step * ((salt + k) % tries)
@@ -50,12 +81,13 @@ def free_port_offset(first: int = 1000, step: int = 100, tries: int = 30, salt: 
                 s = _socket.socket(_socket.AF_INET, _socket.SOCK_DGRAM)
                 socks.append(s)
                 s.bind(("127.0.0.1", port + off))
-            return off
         except OSError:
             continue
         finally:
             for s in socks:
                 s.close()
+        if _claim_offset(off):
+            return off
     raise RuntimeError("no free block of UDP ports for a SITL")
 
 
