@@ -68,10 +68,11 @@ def _claim_offset(off: int) -> bool:
     return True
 
 
-def free_port_offset(first: int = 1000, step: int = 100, tries: int = 30, salt: int = 0) -> int:
+def free_port_offset(first: int = 1000, step: int = 100, tries: int = 90, salt: int = 0) -> int:
     """A $M4_MAVLINK_PORT_OFFSET whose SITL ports (and a GCS's listeners) are all free now and
     claimed by no other process, for running several SITLs side by side (tests, campaigns).
-    Within one process the bind check alone decides, so an offset is used again once free."""
+    Within one process the bind check alone decides, so an offset is used again once free.
+    90 blocks from 4000 still end below 32768, where the kernel's ephemeral ports begin."""
     import socket as _socket
     for k in range(tries):
         off = first + step * ((salt + k) % tries)
