@@ -195,12 +195,18 @@ def test_mavproxy_flies_a_waypoint_file(sitl, tmp_path):
 
 def test_tlog_records_both_directions(sitl):
     _, _, logs = sitl
-    time.sleep(1.0)  # the tlog flushes every 0.5 s
     from mavlink.tlog import read_tlog
-    types = set()
-    try:
-        for _, m in read_tlog(str(logs / "flight.tlog")):
-            types.add(m.get_type())
-    except Exception:
-        pass  # a record cut at the end of a growing file
-    assert {"HEARTBEAT", "COMMAND_LONG", "COMMAND_ACK", "MISSION_ITEM_INT", "PARAM_VALUE"} <= types
+    want = {"HEARTBEAT", "COMMAND_LONG", "COMMAND_ACK", "MISSION_ITEM_INT", "PARAM_VALUE"}
+
+    def types():
+        seen = set()
+        try:
+            for _, m in read_tlog(str(logs / "flight.tlog")):
+                seen.add(m.get_type())
+        except Exception:
+            pass  # a record cut at the end of a growing file
+        return seen
+    end = time.monotonic() + 60  # the tlog flushes every 0.5 s, later on a loaded machine
+    while not want <= (seen := types()) and time.monotonic() < end:
+        time.sleep(0.2)
+    assert want <= seen

@@ -6,6 +6,8 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 from mavlink.gcs import GcsClient
 from sitl.realtime import RealTimeMonitor
 
@@ -31,6 +33,7 @@ def test_monitor_warns_below_nine_tenths_rate_limited_and_says_when_back():
     assert RealTimeMonitor(0.0).update(0.0, 0) is None and RealTimeMonitor(0.0).update(99.0, 1) is None
 
 
+@pytest.mark.machine_exclusive  # its hogs would starve the other worker's tests too
 def test_busy_machine_warns_and_keeps_the_data_link(tmp_path):
     from mavlink.link import free_port_offset
     offset = free_port_offset(1000, salt=os.getpid() + 17)
