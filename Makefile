@@ -18,8 +18,9 @@ $(STAMP): pyproject.toml constraints.txt
 demo: $(STAMP)
 	$(BIN)/m4 demo
 
+# Two workers (pytest-xdist); tests/conftest.py says which tests go together and in what order.
 test: $(STAMP)
-	$(BIN)/python -m pytest -x -p no:cacheprovider
+	$(BIN)/python -m pytest -x -p no:cacheprovider -n 2 --dist loadgroup --no-loadscope-reorder
 
 bench: $(STAMP)
 	@$(BIN)/m4 bench all --json

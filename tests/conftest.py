@@ -1,4 +1,14 @@
-"""Suite-wide rules for parallel runs (`make test` runs the suite on pytest-xdist workers).
+"""Suite-wide rules for parallel runs (`make test` runs the suite on pytest-xdist workers,
+`--dist loadgroup`).
+
+Which tests may part: a file goes to one worker whole and in order (its module-scoped
+fixtures, a SITL, a MAVSDK session, a Ray cluster, start once; tests that build on each
+other keep their order), except the long files in SPREAD, whose tests each fly or build
+their own and go test by test to whichever worker is free.
+
+In what order: the workers take work in collection order, so the long files come first
+(LONG_FIRST, from one measured run): long work started last would finish alone while the
+other worker idles. An unlisted file only runs later; nothing else depends on the list.
 
 A test marked `machine_exclusive` loads the whole machine on purpose (a CPU hog): it starts
 once no other worker of the same run is inside a test (set-up and tear-down included), and
@@ -13,6 +23,38 @@ import os
 import tempfile
 
 import pytest
+
+
+SPREAD = {"tests/sitl/scenarios/test_thesis_matrix.py", "tests/sitl/test_missions_flown.py",
+          "tests/sitl/test_failure_actions_flown.py", "tests/sitl/test_storage.py",
+          "tests/sitl/campaign/test_campaign_run.py"}
+LONG_FIRST = [  # seconds of one serial run on this 2-core machine: 117 106 59 51 47 41 37 35 29 ... 10
+    "tests/sitl/scenarios/test_thesis_matrix.py", "tests/sitl/test_missions_flown.py", "tests/mavlink/test_mav_sitl.py",
+    "tests/sitl/test_failure_actions_flown.py", "tests/mavlink/test_mavsdk_mission.py",
+    "tests/sitl/campaign/test_campaign_ray.py", "tests/mavlink/test_mavsdk_offboard.py",
+    "tests/mavlink/test_mavsdk_action.py", "tests/sitl/scenarios/test_scenario_workers.py",
+    "tests/sitl/campaign/test_campaign_run.py", "tests/sitl/test_storage_kill.py", "tests/sitl/test_replay_sitl.py",
+    "tests/mavlink/test_mav_log_download.py", "tests/mavlink/test_mav_signing_clients.py",
+    "tests/flightstack/nmpc/test_nmpc_controller.py", "tests/sitl/test_storage.py",
+    "tests/flightstack/navigator/test_navigator_mission.py", "tests/flightstack/failure_detector/test_fdi_sitl.py",
+    "tests/mavlink/test_mav_commands.py", "tests/flightstack/nmpc/test_nmpc_closed_loop.py",
+    "tests/flightstack/failure_detector/test_fd_drag.py", "tests/flightstack/ekf/test_ekf_accuracy.py",
+    "tests/mavlink/test_mav_cli.py",
+]
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {f: k for k, f in enumerate(LONG_FIRST)}
+    exclusive = {_file(i) for i in items if i.get_closest_marker("machine_exclusive") is not None}
+    # a file with an exclusive test last: that test waits for the other workers anyway
+    items.sort(key=lambda i: (_file(i) in exclusive, rank.get(_file(i), len(rank))))  # stable
+    for item in items:
+        if _file(item) not in SPREAD:
+            item.add_marker(pytest.mark.xdist_group(_file(item)))
+
+
+def _file(item) -> str:
+    return item.nodeid.split("::")[0]
 
 
 def pytest_configure(config):
