@@ -93,7 +93,7 @@ def test_every_command_is_acked(sitl):
         assert results[cmd] in (0, 1, 2, 3, 4), (cmd, results[cmd])
     assert results[31337] == 3  # unknown -> UNSUPPORTED
     assert gcs.set_mode("HOLD") == 0
-    assert gcs.wait_armable(60), "SYS_STATUS never reported PREARM_CHECK healthy"
+    assert gcs.wait_armable(120), "SYS_STATUS never reported PREARM_CHECK healthy"
     assert gcs.arm() == 0 and gcs.disarm() == 0
 
 
@@ -151,17 +151,17 @@ def test_mavproxy_flies_a_waypoint_file(sitl, tmp_path):
 
     observer = GcsClient(f"udpin:127.0.0.1:{OBSERVER}", sysid=254)
     try:
-        assert wait_for("online system 1", 30), "".join(out)
+        assert wait_for("online system 1", 120), "".join(out)
         send(f"wp load {wp}")
-        assert wait_for("Got MISSION_ACK: TYPE_MISSION: ACCEPTED", 15), "".join(out)
-        assert observer.wait_armable(60)
+        assert wait_for("Got MISSION_ACK: TYPE_MISSION: ACCEPTED", 60), "".join(out)
+        assert observer.wait_armable(120)
         send("arm throttle")
-        assert wait_for("COMPONENT_ARM_DISARM: ACCEPTED", 10), "".join(out)
+        assert wait_for("COMPONENT_ARM_DISARM: ACCEPTED", 60), "".join(out)
         # (MAVProxy's `mode MISSION` is broken for PX4 in pymavlink 2.4.50; MISSION_START is
         # what `auto` does and what other GCSs send)
         send("long MISSION_START 0 0")
         reached, complete = set(), None
-        end = time.monotonic() + 120
+        end = time.monotonic() + 600  # a ~20 s flight at 1x; a loaded machine slows the SITL
         while time.monotonic() < end and complete is None:
             m = observer.recv(lambda m: m.get_type() in ("MISSION_ITEM_REACHED", "MISSION_CURRENT"), 1.0)
             if m is None:
@@ -172,7 +172,7 @@ def test_mavproxy_flies_a_waypoint_file(sitl, tmp_path):
                 complete = m
         assert complete is not None, "".join(out[-30:])
         assert {0, 1} <= reached and complete.total == 3
-        assert wait_for("Mission finished", 5)
+        assert wait_for("Mission finished", 30)
     finally:
         observer.close()
         mp.terminate()

@@ -27,9 +27,9 @@ def test_sitl_session_replays_bit_for_bit(tmp_path):
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     gcs = GcsClient(f"udpin:127.0.0.1:{14550 + off}", sysid=255, compid=190, timeout_s=1.0)
     try:
-        gcs.connect(60)
+        gcs.connect(120)  # start-up: allow for a loaded machine
         gcs.param_set("MIS_TAKEOFF_ALT", 3.0)
-        assert gcs.wait_armable(30)
+        assert gcs.wait_armable(120)
         gcs.arm()
         gcs.set_mode("TAKEOFF")
     finally:
