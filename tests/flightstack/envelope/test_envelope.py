@@ -135,7 +135,7 @@ def test_a_descent_after_a_loss_brakes_within_the_thrust_margin():
         if degraded:
             sim.bus.publish(_degraded(sim.now_us, climb=0.0))
         vz = []
-        sim.run(60, until=lambda s: vz.append(s.vehicle.v[2]) or 2 in s.reached)
+        sim.run(60, until=lambda s, vz=vz: vz.append(s.vehicle.v[2]) or 2 in s.reached)
         vz = np.array(vz)
         assert vz.max() > 1.4  # it really descended at the configured 1.5 m/s
         dvz = np.diff(vz) / 0.01
