@@ -143,13 +143,18 @@ class EffectivenessEstimator:
         self.T_applied = np.array([min(Ta + a * (min(max(Tc, 0.0), t_max) - Ta), t_max)
                                    for Ta, Tc in zip(self.T_applied.tolist(), T_cmd.tolist())])
 
+    def believed_thrust(self, eta=None) -> list[float]:
+        """Each rotor's delivered thrust as believed: T_applied times eta (clipped to 0..1)."""
+        eta = self.eta if eta is None else eta
+        return [t * min(max(e, 0.0), 1.0) for t, e in zip(self.T_applied.tolist(), eta.tolist())]
+
     def _drag(self, term, v_air_B) -> np.ndarray:
         """The drag wrench (moment about the centre of mass, force; body axes) the model
         predicts at this posture and air-relative velocity, each rotor at its believed
         delivered thrust T_applied eta."""
         if v_air_B is None or not self.config.drag:
             return self._no_drag
-        T = [t * min(max(e, 0.0), 1.0) for t, e in zip(self.T_applied.tolist(), self.eta.tolist())]
+        T = self.believed_thrust()
         v = v_air_B if isinstance(v_air_B, list) else np.asarray(v_air_B, float).tolist()
         return np.array(drag_wrench_B(v, term.rotor_n_B.tolist(), term.rotor_r_B.tolist(), T,
                                       term.mass.com_B.tolist(), self._c_rotor))

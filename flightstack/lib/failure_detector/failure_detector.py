@@ -22,6 +22,7 @@ from flightstack.lib.failure_detector.isolation import IsolationConfig, Isolatio
 from flightstack.lib.failure_detector.sudden_loss import SuddenLoss, SuddenLossConfig, SuddenLossDetector
 from flightstack.lib.failure_detector.wind import WindConfig, WindEstimator
 from flightstack.lib.finite import all_finite
+from flightstack.lib.rotation import quat_to_dcm
 from flightstack.model.m4 import N_ROTORS, M4Model
 from flightstack.model.drag import rotor_drag_coeff
 from flightstack.topics import FailureDetectorStatus, SensorImu, StatusText, VehicleState, Wind
@@ -137,14 +138,14 @@ class FailureDetector:
             self.last_sudden = loss
         return loss
 
-    def _wind_step(self, dt: float, st: VehicleState, v_air_B, eta_before: np.ndarray) -> None:
+    def _wind_step(self, dt: float, st: VehicleState, R_NB: np.ndarray, v_air_B, eta_before: np.ndarray) -> None:
         """The wind from this sample's in-plane force residual (not on a sample that declared
         a sudden loss: its residual is the loss)."""
         est = self.estimator
         y, Phi, R = est.raw
         term = est.posture.at(st.phi, st.psi)
-        T = np.minimum(np.maximum(eta_before, 0.0), 1.0) * est.T_applied
-        self.wind.step(dt, y, Phi, R, eta_before, est.P, st.q_NB, v_air_B, T, term.rotor_n_B)
+        T = np.array(est.believed_thrust(eta_before))
+        self.wind.step(dt, y, Phi, R, eta_before, est.P, R_NB, v_air_B, T, term.rotor_n_B)
 
     def wind_status(self, now_us: int) -> Wind:
         """The wind as learnt (zero, with infinite variance, while it is not learnt)."""
@@ -175,9 +176,11 @@ class FailureDetector:
         st = inp.state
         scale = float(inp.thrust_scale) if math.isfinite(inp.thrust_scale) and 0.0 < inp.thrust_scale <= 1.0 else 1.0
         sudden: list[SuddenLoss] = []
-        v_air_B = None  # the estimated velocity in body axes, less the wind as learnt so far
+        v_air_B = R_NB = None  # the estimated velocity in body axes, less the wind as learnt so far
         if self.estimator.config.drag and st is not None and st.velocity_valid and all_finite(st.v_N, st.q_NB):
             v_air_B = body_velocity(st.q_NB, self.wind.air_velocity_N(st.v_N) if c.wind.enabled else st.v_N)
+            if c.wind.enabled:
+                R_NB = quat_to_dcm(np.asarray(st.q_NB, dtype=float))  # once a tick, for the wind
         for imu in inp.imu:
             ts = int(imu.timestamp_sample_us)
             if self._t_imu_us is not None and ts <= self._t_imu_us:
@@ -195,8 +198,8 @@ class FailureDetector:
                 loss = self._sudden_step(ts, eta_before)
                 if loss is not None:
                     sudden.append(loss)
-                elif v_air_B is not None and c.wind.enabled and self.estimator.raw is not None:
-                    self._wind_step(dt, st, v_air_B, eta_before)
+                elif R_NB is not None and self.estimator.raw is not None:
+                    self._wind_step(dt, st, R_NB, v_air_B, eta_before)
             else:
                 self.estimator.pause()
                 self.sudden.reset()

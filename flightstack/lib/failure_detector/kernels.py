@@ -318,4 +318,3 @@ def glr_best(A, Bw, NIS, count, loss_min, explain_max_per_dof, held):
                 after = -a_prev[i] / b_prev[i] if k > 1 and b_prev[i] > 1e-9 else d
                 best_i, best_g, best_loss = i, g, max(d, after)
     return best_i, best_loss, best_g
-

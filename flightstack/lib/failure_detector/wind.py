@@ -40,7 +40,6 @@ class WindEstimator:
         self._c_rotor = float(c_rotor)
         self._cda = np.asarray(coeffs.body_cda_m2, dtype=float)
         self._rho = float(coeffs.air_density_kg_m3)
-        self.nis = 0.0
         self.reset()
 
     def reset(self) -> None:
@@ -53,25 +52,24 @@ class WindEstimator:
         return [float(v_N[0]) - w0, float(v_N[1]) - w1, float(v_N[2])]
 
     def step(self, dt_s: float, y_raw: np.ndarray, Phi_raw: np.ndarray, R_raw: np.ndarray, eta: np.ndarray,
-             P_eta: np.ndarray, q_NB: np.ndarray, v_air_B, T_believed: np.ndarray, n_B: np.ndarray) -> None:
+             P_eta: np.ndarray, R_NB: np.ndarray, v_air_B, T_believed: np.ndarray, n_B: np.ndarray) -> None:
         """One sample: y_raw / Phi_raw / R_raw the detector's raw residual terms (moment; force,
-        drag at v_air_B taken out), eta / P_eta its effectiveness estimate before the sample."""
+        drag at v_air_B taken out), eta / P_eta its effectiveness estimate before the sample,
+        R_NB the attitude (rotation.quat_to_dcm)."""
         c = self.config
-        nis = wind_update(dt_s, y_raw, Phi_raw, R_raw, eta, P_eta, c.sigma_force_N,
-                                  np.asarray(q_NB, dtype=float), np.asarray(v_air_B, dtype=float), T_believed, n_B,
-                                  self._cda, self._rho, self._c_rotor, c.q_m_s_per_sqrt_s, c.max_m_s, self.w_N, self.P)
-        if nis == nis:
-            self.nis = nis
+        wind_update(dt_s, y_raw, Phi_raw, R_raw, eta, P_eta, c.sigma_force_N, R_NB, np.asarray(v_air_B, dtype=float),
+                    T_believed, n_B, self._cda, self._rho, self._c_rotor, c.q_m_s_per_sqrt_s, c.max_m_s,
+                    self.w_N, self.P)
 
 
 @njit(cache=True)
-def wind_update(dt, y_raw, Phi_raw, R_raw, eta, P_eta, sigma_F, q_NB, v_air_B, T, n_B, cda, rho, c_rotor,
+def wind_update(dt, y_raw, Phi_raw, R_raw, eta, P_eta, sigma_F, R, v_air_B, T, n_B, cda, rho, c_rotor,
                 q_walk, w_max, w, P):
     """One Kalman update of the horizontal wind w (north, east; m/s) and its covariance P (2x2),
     in place, from the body x/y rows of the detector's raw force residual: r = y - Phi eta, with
     covariance R_raw + Phi P_eta Phi' + sigma_F^2 I (the effectiveness estimate's uncertainty
     through each rotor's in-plane thrust, and the model's). y is the measured force minus the
-    thrust and the drag modelled at the air-relative velocity v_air_B = R_BN (v_N - w):
+    thrust and the drag modelled at the air-relative velocity v_air_B = R_BN (v_N - w), R = R_NB:
     r ~ J R_BN (w_hat - w), J = dF_drag/dv_air (body drag -rho CdA_a |v_a| per axis, each rotor
     -c sqrt(T_i) (I - n n')). Returns the normalised innovation squared (NaN when S is singular)."""
     r = np.empty(2)
@@ -90,11 +88,6 @@ def wind_update(dt, y_raw, Phi_raw, R_raw, eta, P_eta, sigma_F, q_NB, v_air_B, T
         R_r[a, a] += sigma_F * sigma_F
     if not (math.isfinite(r[0]) and math.isfinite(r[1])):
         return math.nan  # a broken sample teaches nothing (and must not poison the estimate)
-    qw, qx, qy, qz = q_NB[0], q_NB[1], q_NB[2], q_NB[3]
-    R = np.empty((3, 3))  # R_NB
-    R[0, 0], R[0, 1], R[0, 2] = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)
-    R[1, 0], R[1, 1], R[1, 2] = 2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)
-    R[2, 0], R[2, 1], R[2, 2] = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)
     J = np.zeros((2, 3))  # body x/y rows of dF/dv_air
     for a in range(2):
         J[a, a] = -rho * cda[a] * abs(v_air_B[a])

@@ -80,10 +80,10 @@ def test_a_broken_sample_leaves_the_wind_as_it_was():
     y = np.zeros(6)
     y[3] = math.nan
     before = (est.w_N.copy(), est.P.copy())
-    est.step(0.004, y, np.zeros((6, 4)), np.eye(6), np.ones(4), np.eye(4) * 0.01, np.array([1.0, 0, 0, 0]),
+    est.step(0.004, y, np.zeros((6, 4)), np.eye(6), np.ones(4), np.eye(4) * 0.01, np.eye(3),
              [1.0, 0.0, 0.0], np.full(4, 14.0), np.tile([0.0, 0.0, -1.0], (4, 1)))
     assert np.array_equal(est.w_N, before[0]) and np.array_equal(est.P, before[1])
     y[3] = 0.5  # a finite one moves it
-    est.step(0.004, y, np.zeros((6, 4)), np.eye(6), np.ones(4), np.eye(4) * 0.01, np.array([1.0, 0, 0, 0]),
+    est.step(0.004, y, np.zeros((6, 4)), np.eye(6), np.ones(4), np.eye(4) * 0.01, np.eye(3),
              [1.0, 0.0, 0.0], np.full(4, 14.0), np.tile([0.0, 0.0, -1.0], (4, 1)))
     assert np.all(np.isfinite(est.w_N)) and not np.array_equal(est.w_N, before[0])
